@@ -1,0 +1,35 @@
+<mujoco model="dexdlo_arena">
+  <!-- Scene-wide settings for every DexDLO task. The Menagerie hand's own
+       <option> (elliptic cone, impratio 10) is removed when it is attached;
+       what applies is decided here. The reasons and measurements are in
+       BUILD_NOTES.md. -->
+  <compiler angle="radian" autolimits="true" boundmass="1e-5" boundinertia="1e-11"/>
+  <!-- 500 Hz physics (paper Fig. "Policy training": controller at 500 Hz). -->
+  <option timestep="0.002" integrator="implicitfast" cone="pyramidal" impratio="1"
+          solver="Newton" iterations="50" ls_iterations="10" noslip_iterations="0"/>
+  <size memory="8M"/>
+
+  <visual>
+    <global offwidth="1280" offheight="1280"/>
+    <quality shadowsize="2048"/>
+    <map znear="0.01"/>
+    <headlight diffuse="0.5 0.5 0.5" ambient="0.35 0.35 0.35" specular="0 0 0"/>
+  </visual>
+
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.25 0.3 0.35"
+             rgb2="0.18 0.22 0.26" width="256" height="256" mark="edge" markrgb="0.4 0.45 0.5"/>
+    <material name="grid" texture="grid" texrepeat="8 8" texuniform="true" reflectance="0"/>
+  </asset>
+
+  <worldbody>
+    <light name="key" pos="0.3 -0.6 1.6" dir="0 0.35 -1" directional="true" castshadow="true"/>
+    <light name="fill" pos="0.3 0.8 1.2" dir="0 -0.5 -1" directional="true" castshadow="false"
+           diffuse="0.3 0.3 0.3"/>
+    <geom name="floor" type="plane" size="3 3 0.1" material="grid"/>
+    <!-- Named cameras for rendering: fingers point +x, thumb side is -y. -->
+    <camera name="front" pos="1.25 0 0.45" xyaxes="0 1 0 -0.35 0 0.94" fovy="60"/>
+    <camera name="top" pos="0.3 0 1.6" xyaxes="0 1 0 -1 0 0" fovy="55"/>
+    <camera name="side" pos="0.3 -1.3 0.35" xyaxes="1 0 0 0 0.26 0.97" fovy="60"/>
+  </worldbody>
+</mujoco>

@@ -1,0 +1,200 @@
+"""A deformable linear object (rope, cable) as a procedural composer entity.
+
+dm_control's PyMJCF cannot parse MuJoCo's `<composite>`, so the DLO is built
+as a chain of `num_segments` capsule bodies joined by ball joints. Segment i
+spans the centre line from joint i to joint i+1; its capsule (caps included)
+covers exactly that span, so the DLO's tip-to-tip length is `length`.
+Keypoint P_i is the centre of capsule i (paper: "25 capsules connected with
+spherical joints", keypoints P_0 .. P_24).
+
+The chain is built along the entity's local +x axis, P_0 first. With
+`anchored_end` set, the chain is rooted at that end-tip instead, whose root
+body carries a ball joint at the tip: attached to a fixed body (see
+`props.Anchor`), that end-tip is pinned exactly, without a soft equality
+constraint, and the DLO grows from it along local +x.
+
+Physical defaults are the centres of the paper's Table "DLO parameter
+randomization range"; the joint damping is ours (the paper gives none).
+"""
+
+from dm_control import composer
+from dm_control import mjcf
+import numpy as np
+
+NUM_KEYPOINTS = 25  # n, paper Sec. "Goal-conditioned DLO Manipulation".
+RADIUS = 0.020  # m, paper Table "DLO parameter randomization range".
+LENGTH = 1.45  # m, same table.
+MASS = 0.250  # kg, same table.
+FRICTION = 0.5  # sliding friction coefficient, same table.
+# Joint stiffness by DLO type, N m / rad, same table.
+STIFFNESS = {'soft': 0.020, 'medium': 0.2, 'stiff': 2.0}
+# Ours, N m s / rad: damps the chain's fastest bending mode at the 2 ms
+# timestep without visibly slowing the fall of the rope (BUILD_NOTES.md).
+JOINT_DAMPING = 0.002
+# Ours: rotational friction coefficients of the capsule contacts (unused with
+# condim 3, kept at MuJoCo's defaults for clarity).
+TORSIONAL_FRICTION = 0.005
+ROLLING_FRICTION = 0.0001
+
+ANCHORED_ENDS = (None, 'first', 'last')
+
+# Collision bits: DLO capsules collide with the hand and the floor
+# (contype 1 / conaffinity 1) but not with each other unless asked.
+_DLO_CONTYPE = 2
+_DLO_CONAFFINITY = 1
+_DLO_SELF_CONAFFINITY = 3
+
+
+def _check_positive(name, value):
+  if not np.isfinite(value) or value <= 0:
+    raise ValueError(f'DLO {name} must be a positive finite number, '
+                     f'got {value!r}.')
+
+
+class DLO(composer.Entity):
+  """Chain of capsules on ball joints: a rope or cable."""
+
+  def _build(self,
+             num_segments=NUM_KEYPOINTS,
+             length=LENGTH,
+             radius=RADIUS,
+             mass=MASS,
+             friction=FRICTION,
+             stiffness=STIFFNESS['medium'],
+             damping=JOINT_DAMPING,
+             anchored_end=None,
+             self_collision=False,
+             rgba=(0.85, 0.55, 0.2, 1.0),
+             name='dlo'):
+    """Builds the chain.
+
+    Args:
+      num_segments: number of capsules n (and of keypoints).
+      length: tip-to-tip length, m.
+      radius: capsule radius, m.
+      mass: total mass, kg, shared equally by the capsules.
+      friction: sliding friction coefficient of every capsule.
+      stiffness: bending stiffness of every ball joint, N m / rad.
+      damping: damping of every ball joint, N m s / rad.
+      anchored_end: None (free DLO), 'first' (P_0's tip is the pinned root)
+        or 'last' (P_{n-1}'s tip is the pinned root).
+      self_collision: whether capsules collide with each other.
+      rgba: colour of the capsules.
+      name: model name.
+    """
+    if int(num_segments) != num_segments or num_segments < 2:
+      raise ValueError(f'num_segments must be an integer >= 2, got '
+                       f'{num_segments!r}.')
+    for label, value in (('length', length), ('radius', radius),
+                         ('mass', mass), ('friction', friction)):
+      _check_positive(label, value)
+    for label, value in (('stiffness', stiffness), ('damping', damping)):
+      if not np.isfinite(value) or value < 0:
+        raise ValueError(f'DLO {label} must be a finite number >= 0, got '
+                         f'{value!r}.')
+    if anchored_end not in ANCHORED_ENDS:
+      raise ValueError(f'anchored_end must be one of {ANCHORED_ENDS}, got '
+                       f'{anchored_end!r}.')
+    segment_length = length / num_segments
+    if 2 * radius >= segment_length:
+      raise ValueError(
+          f'radius {radius} m is too large for segments of '
+          f'{segment_length:.4f} m (length {length} m / {num_segments}): '
+          'the diameter must be smaller than a segment.')
+
+    self._num_segments = int(num_segments)
+    self._segment_length = segment_length
+    self._anchored_end = anchored_end
+    self._mjcf_root = mjcf.RootElement(model=name)
+    self._mjcf_root.default.geom.set_attributes(
+        type='capsule', size=[radius], mass=mass / num_segments,
+        friction=[friction, TORSIONAL_FRICTION, ROLLING_FRICTION],
+        contype=_DLO_CONTYPE,
+        conaffinity=(_DLO_SELF_CONAFFINITY if self_collision
+                     else _DLO_CONAFFINITY),
+        rgba=rgba)
+    self._mjcf_root.default.joint.set_attributes(
+        type='ball', stiffness=stiffness, damping=damping)
+
+    order = list(range(self._num_segments))
+    if anchored_end == 'last':
+      order.reverse()
+    bodies, joints, keypoints = {}, {}, {}
+    parent = self._mjcf_root.worldbody
+    for position_in_chain, index in enumerate(order):
+      body = parent.add(
+          'body', name=f'segment_{index:02d}',
+          pos=[0, 0, 0] if position_in_chain == 0 else [segment_length, 0, 0])
+      if position_in_chain > 0 or anchored_end is not None:
+        joints[index] = body.add('joint', name=f'joint_{index:02d}')
+      body.add('geom', name=f'capsule_{index:02d}',
+               fromto=[radius, 0, 0, segment_length - radius, 0, 0])
+      keypoints[index] = body.add(
+          'site', name=f'keypoint_{index:02d}', pos=[segment_length / 2, 0, 0],
+          size=[radius * 0.3], rgba=[1, 1, 1, 1], group=4)
+      bodies[index] = body
+      parent = body
+    # End-tip sites: P_0's outer tip and P_{n-1}'s outer tip.
+    first_tip = 0.0 if anchored_end != 'last' else segment_length
+    last_tip = segment_length if anchored_end != 'last' else 0.0
+    self._first_tip = bodies[0].add('site', name='tip_first',
+                                    pos=[first_tip, 0, 0], size=[0.005])
+    self._last_tip = bodies[self._num_segments - 1].add(
+        'site', name='tip_last', pos=[last_tip, 0, 0], size=[0.005])
+    self._bodies = tuple(bodies[i] for i in range(self._num_segments))
+    self._keypoint_sites = tuple(
+        keypoints[i] for i in range(self._num_segments))
+    self._joints = tuple(joints[i] for i in sorted(joints))
+    self._capsules = tuple(b.geom[0] for b in self._bodies)
+
+  @property
+  def mjcf_model(self):
+    return self._mjcf_root
+
+  @property
+  def num_segments(self):
+    return self._num_segments
+
+  @property
+  def segment_length(self):
+    """Centre-line length of one segment, m."""
+    return self._segment_length
+
+  @property
+  def anchored_end(self):
+    return self._anchored_end
+
+  @property
+  def root_body(self):
+    """The chain's root: segment 0, or the anchored end's segment."""
+    return self._mjcf_root.worldbody.body[0]
+
+  @property
+  def bodies(self):
+    """Segment bodies, in keypoint order P_0 .. P_{n-1}."""
+    return self._bodies
+
+  @property
+  def capsules(self):
+    """Capsule geoms, in keypoint order."""
+    return self._capsules
+
+  @property
+  def keypoint_sites(self):
+    """Sites at the capsule centres P_0 .. P_{n-1}."""
+    return self._keypoint_sites
+
+  @property
+  def joints(self):
+    """Ball joints, in keypoint order of the segment that carries them."""
+    return self._joints
+
+  @property
+  def first_tip_site(self):
+    """The outer tip of segment 0 (the P_0 end of the DLO)."""
+    return self._first_tip
+
+  @property
+  def last_tip_site(self):
+    """The outer tip of segment n-1 (the P_{n-1} end of the DLO)."""
+    return self._last_tip

@@ -1,0 +1,72 @@
+"""The DexDLO reward terms and episode-end conditions, as pure functions.
+
+Paper Sec. "DexDLO Framework", "Reward Function":
+  r = r_reach + r_disabled + r_success + r_failure.
+"""
+
+import numpy as np
+
+REACH_WEIGHT = 100.0  # lambda_1
+DISABLED_WEIGHT = -1.0  # lambda_2
+SUCCESS_WEIGHT = 100.0  # lambda_3
+FAILURE_WEIGHT = -100.0  # lambda_4
+
+# Success: ||X - G|| < d "for more than 5 timesteps without leaving": the
+# episode succeeds on the 6th consecutive control step inside d.
+SUCCESS_DWELL_STEPS = 5
+# Failure: "staying in the disabled state for over 50 timesteps", i.e. on the
+# 51st consecutive disabled control step.
+DISABLED_LIMIT_STEPS = 50
+# Drop failure: nearest keypoint farther than 10 cm from the palm, m ...
+DROP_PALM_DISTANCE = 0.10
+# ... or highest keypoint less than 5 cm above the floor, m.
+DROP_FLOOR_CLEARANCE = 0.05
+
+
+def reach_reward(previous_distance, distance, controlled, gated=True):
+  """r_reach = lambda_1 * Delta, Delta = ||X_{t-1} - G|| - ||X_t - G||.
+
+  The positive part is paid only in the controlled state (1_controlled); a
+  negative Delta is always paid. `gated=False` is the paper's ablation that
+  drops the controlled-state gating.
+  """
+  delta = previous_distance - distance
+  if delta >= 0 and gated and not controlled:
+    return 0.0
+  return REACH_WEIGHT * delta
+
+
+def disabled_reward(disabled):
+  """r_disabled = lambda_2 * 1_disabled."""
+  return DISABLED_WEIGHT * float(disabled)
+
+
+def success_reward(success):
+  """r_success = lambda_3 * 1_success."""
+  return SUCCESS_WEIGHT * float(success)
+
+
+def failure_reward(failure):
+  """r_failure = lambda_4 * 1_failure."""
+  return FAILURE_WEIGHT * float(failure)
+
+
+def nearest_palm_distance(keypoints, palm):
+  """Distance from the palm to the nearest keypoint, m."""
+  return float(np.min(np.linalg.norm(np.asarray(keypoints) - palm, axis=-1)))
+
+
+def is_dropped(keypoints, palm, floor_height, palm_rule_armed=True):
+  """The DLO dropped away from the hand (the paper's first failure case).
+
+  Dropped when the highest keypoint is less than `DROP_FLOOR_CLEARANCE` above
+  the floor, or -- once armed -- when the nearest keypoint is farther than
+  `DROP_PALM_DISTANCE` from the palm. The task arms the palm rule the first
+  time the DLO touches the hand: every task starts the DLO 10 cm above the
+  palm, on the rule's boundary, so before that it means nothing.
+  """
+  keypoints = np.asarray(keypoints)
+  if keypoints[:, 2].max() - floor_height < DROP_FLOOR_CLEARANCE:
+    return True
+  return bool(palm_rule_armed
+              and nearest_palm_distance(keypoints, palm) > DROP_PALM_DISTANCE)

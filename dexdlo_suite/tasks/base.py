@@ -1,0 +1,477 @@
+"""The goal-conditioned DLO task that all five DexDLO tasks share.
+
+A task moves one chosen keypoint X = P_i of the DLO to a goal G (paper Sec.
+"Goal-conditioned DLO Manipulation"). A concrete task says only what differs
+(`TaskConfig`, `_sample_goal`, optionally `goal_distance` and extra props);
+everything else -- observation, action, reward, success and failure -- is
+here and is the same for every task (paper Sec. "DexDLO Framework").
+
+Conventions (the paper is silent on these; see README "Definitions"):
+- G is fixed for the episode, drawn at reset.
+- The DLO starts straight along +y (P_0 on the hand's right-hand side, -y),
+  10 cm above the palm, positioned so that `TaskConfig.placement_keypoint`
+  sits there; positions are taken with the hand at its default base, and the
+  hand's base offset (randomization) then moves the hand, not the DLO.
+- Action: 20 joint targets. Each target is clipped to its actuator's control
+  range, then to within 0.4 rad of the target sent at the previous control
+  step (the previous *executed* target; at reset, the initial target).
+- "previous action" observation = the target executed at the previous step.
+"""
+
+import dataclasses
+from typing import Optional
+
+from dm_control import composer
+from dm_control import mjcf
+from dm_control.composer.observation import observable
+from dm_env import specs
+import numpy as np
+
+from dexdlo_suite import arena as arena_module
+from dexdlo_suite import dlo as dlo_module
+from dexdlo_suite import geometry
+from dexdlo_suite import props
+from dexdlo_suite import rewards
+from dexdlo_suite.hands import shadow_hand
+from dexdlo_suite.hands import shadow_hand_constants as hand_consts
+
+PHYSICS_TIMESTEP = 0.002  # s: 500 Hz hand controller (paper Fig. "Policy training").
+CONTROL_TIMESTEP = 0.01  # s: 100 Hz policy (same figure).
+EPISODE_STEPS = 1500  # control steps (paper Sec. "Experiment Setup").
+MAX_TARGET_CHANGE = 0.4  # rad per control step (paper "Action Space").
+DLO_START_HEIGHT = 0.10  # m above the palm (paper "Hand-DLO placement").
+
+# Observation names, in the order of the paper's Table "Observation Space".
+OBSERVATION_NAMES = (
+    'hand_joint_positions',
+    'hand_joint_velocities',
+    'dlo_keypoint_positions',
+    'fingertip_positions',
+    'palm_position',
+    'goal_position',
+    'dlo_to_palm_vectors',
+    'dlo_to_palm_distances',
+    'dlo_to_fingertip_distances',
+    'keypoint_to_goal_distance',
+    'keypoint_to_goal_vector',
+    'previous_action',
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskConfig:
+  """What one task is (each field's source is in the task's module)."""
+  controlled_keypoint: int  # i of X = P_i.
+  success_distance: float  # d, m.
+  floor_height: float  # m, world z.
+  stiffness_type: str  # key of dlo.STIFFNESS.
+  placement_keypoint: int  # the keypoint placed 10 cm above the palm.
+  anchored_end: Optional[str] = None  # see dlo.ANCHORED_ENDS.
+  episode_steps: int = EPISODE_STEPS
+
+
+@dataclasses.dataclass
+class StepState:
+  """What the last control step measured; read by observables and reward."""
+  keypoints: np.ndarray
+  fingertips: np.ndarray
+  palm: np.ndarray
+  distance: float
+  controlled: bool
+  disabled: bool
+
+
+class InvalidActionError(ValueError):
+  """An action that cannot be passed to the physics."""
+
+
+class DLOGoalTask(composer.Task):
+  """Base class: move keypoint X of a DLO to G with a fixed Shadow Hand."""
+
+  def __init__(self, config, reach_gating=True, disabled_terms=True):
+    """Builds the scene.
+
+    Args:
+      config: the `TaskConfig` of the concrete task.
+      reach_gating: pay the positive part of r_reach only in the controlled
+        state (paper); False is the ablation without 1_controlled.
+      disabled_terms: use r_disabled and its failure condition (paper); False
+        is the ablation without them.
+    """
+    self._config = config
+    self._reach_gating = bool(reach_gating)
+    self._disabled_terms = bool(disabled_terms)
+    self._arena = arena_module.DLOArena(floor_height=config.floor_height)
+    self._hand = shadow_hand.ShadowHand()
+    self._arena.attach(self._hand)
+    self._dlo = dlo_module.DLO(
+        stiffness=dlo_module.STIFFNESS[config.stiffness_type],
+        anchored_end=config.anchored_end)
+    if config.anchored_end is None:
+      self._anchor = None
+      self._arena.add_free_entity(self._dlo)
+    else:
+      self._anchor = props.Anchor()
+      self._arena.attach(self._anchor)
+      self._anchor.attach(self._dlo)
+    self._goal_marker = props.GoalMarker(radius=config.success_distance)
+    self._arena.attach(self._goal_marker)
+    self._build_props()
+    self.set_timesteps(control_timestep=CONTROL_TIMESTEP,
+                       physics_timestep=PHYSICS_TIMESTEP)
+    self._task_observables = self._build_task_observables()
+    self._goal = np.zeros(3)
+    self._step_state = None
+
+  # --- What a concrete task may add or override. ---
+
+  def _build_props(self):
+    """Adds task-specific props to the arena (default: none)."""
+
+  def _initialize_props(self, physics, random_state):
+    """Places task-specific props once the DLO is placed (default: none)."""
+
+  def _sample_goal(self, physics, random_state):
+    """Returns G for this episode; called after the DLO and hand are placed."""
+    raise NotImplementedError
+
+  def goal_distance(self, keypoint, goal):
+    """The distance that r_reach and success use: ||X - G|| by default."""
+    return float(np.linalg.norm(keypoint - goal))
+
+  def palm_position(self, physics):
+    """The palm site's position now (world frame, m)."""
+    return physics.data.site_xpos[self._palm_id].copy()
+
+  def step_keypoints(self, physics):
+    """Keypoints P_0 .. P_{n-1} now, (n, 3), world frame, m."""
+    return physics.data.site_xpos[self._keypoint_ids]
+
+  # --- Properties. ---
+
+  @property
+  def root_entity(self):
+    return self._arena
+
+  @property
+  def arena(self):
+    return self._arena
+
+  @property
+  def hand(self):
+    return self._hand
+
+  @property
+  def dlo(self):
+    return self._dlo
+
+  @property
+  def anchor(self):
+    return self._anchor
+
+  @property
+  def goal_marker(self):
+    return self._goal_marker
+
+  @property
+  def config(self):
+    return self._config
+
+  @property
+  def observables(self):
+    return self._task_observables
+
+  @property
+  def goal(self):
+    """G of the current episode (world frame, m)."""
+    return self._goal.copy()
+
+  @property
+  def step_state(self):
+    """The `StepState` of the last control step (or of the reset)."""
+    return self._step_state
+
+  # --- Compile-time bindings. ---
+
+  def after_compile(self, physics, random_state):
+    del random_state
+    bind = physics.bind
+    self._actuator_ids = np.array(bind(self._hand.actuators).element_id)
+    self._ctrl_range = np.array(physics.model.actuator_ctrlrange[
+        self._actuator_ids])
+    joint_ids = np.array(bind(self._hand.joints).element_id)
+    self._hand_qpos_ids = physics.model.jnt_qposadr[joint_ids]
+    self._hand_dof_ids = physics.model.jnt_dofadr[joint_ids]
+    self._keypoint_ids = np.array(bind(self._dlo.keypoint_sites).element_id)
+    self._fingertip_ids = np.array(bind(self._hand.fingertip_sites).element_id)
+    self._palm_id = int(bind(self._hand.palm_site).element_id)
+    site = lambda name: int(bind(self._hand.surface_site(name)).element_id)
+    self._thumb_ids = np.array([site(n) for n in hand_consts.THUMB_CHAIN])
+    self._index_ids = np.array([site(n) for n in hand_consts.INDEX_CHAIN])
+    self._thumb_tip_id = site('thtip')
+    self._wrist_id = site('wrist')
+    self._base_id = site('base')
+    ngeom = physics.model.ngeom
+    self._dlo_geom_mask = np.zeros(ngeom, bool)
+    self._dlo_geom_mask[bind(self._dlo.capsules).element_id] = True
+    self._hand_geom_mask = np.zeros(ngeom, bool)
+    self._hand_geom_mask[bind(
+        self._hand.mjcf_model.find_all('geom')).element_id] = True
+    self._action_spec = specs.BoundedArray(
+        shape=(hand_consts.NUM_ACTUATORS,), dtype=np.float64,
+        minimum=self._ctrl_range[:, 0], maximum=self._ctrl_range[:, 1],
+        name='\t'.join(hand_consts.ACTUATOR_NAMES))
+    # Palm position with the hand at its default base and in its initial
+    # pose: the reference of every task's DLO placement.
+    physics.forward()
+    self._nominal_palm = physics.data.site_xpos[self._palm_id].copy()
+    # The observation spec is read before the first episode: give the
+    # observables a state of the right shapes.
+    self._previous_target = physics.data.ctrl[self._actuator_ids].copy()
+    self._step_state = self._measure(physics)
+
+  def action_spec(self, physics):
+    del physics
+    return self._action_spec
+
+  # --- Episode initialisation. ---
+
+  def _hand_base_offset(self, random_state):
+    """Offset of the hand base from its default (the origin), m."""
+    del random_state
+    return np.zeros(3)
+
+  def _dlo_joint_rotations(self, random_state, num_joints):
+    """Initial rotation vectors (rad) of the DLO's ball joints."""
+    del random_state
+    return np.zeros((num_joints, 3))
+
+  def initialize_episode(self, physics, random_state):
+    self._place_hand(physics, self._hand_base_offset(random_state))
+    self._place_dlo(physics, random_state)
+    self._initialize_props(physics, random_state)
+    physics.forward()
+    self._goal = np.asarray(self._sample_goal(physics, random_state), float)
+    self._goal_marker.set_pose(physics, position=self._goal)
+    physics.forward()
+    self._previous_target = physics.data.ctrl[self._actuator_ids].copy()
+    self._step_count = 0
+    self._success_streak = 0
+    self._disabled_streak = 0
+    self._palm_rule_armed = False
+    self._success = False
+    self._failure = False
+    self._reward = 0.0
+    self._reward_terms = {}
+    self._step_state = self._measure(physics)
+    self._update_palm_rule(physics)
+
+  def _place_hand(self, physics, base_offset):
+    self._hand.set_pose(physics, position=np.asarray(base_offset, float))
+    physics.data.qpos[self._hand_qpos_ids] = 0.0
+    physics.data.qvel[self._hand_dof_ids] = 0.0
+    # Initial targets: the initial (open, all-zero) pose, inside every range.
+    physics.data.ctrl[self._actuator_ids] = np.clip(
+        0.0, self._ctrl_range[:, 0], self._ctrl_range[:, 1])
+
+  def dlo_start_tip(self):
+    """World position of P_0's outer tip when the DLO is placed (straight)."""
+    length = self._dlo.segment_length
+    reference = self._nominal_palm + np.array([0, 0, DLO_START_HEIGHT])
+    along = -shadow_hand.RIGHT_SIDE_DIRECTION  # P_0 -> P_{n-1}.
+    return reference - (self._config.placement_keypoint + 0.5) * length * along
+
+  def _place_dlo(self, physics, random_state):
+    along = -shadow_hand.RIGHT_SIDE_DIRECTION
+    first_tip = self.dlo_start_tip()
+    rotations = self._dlo_joint_rotations(random_state,
+                                          len(self._dlo.joints))
+    quats = np.array([_axis_angle_to_quat(r) for r in rotations])
+    physics.bind(self._dlo.joints).qpos = quats.ravel()
+    physics.bind(self._dlo.joints).qvel = 0.0
+    if self._config.anchored_end == 'last':
+      root_tip = first_tip + self._dlo.num_segments * self._dlo.segment_length * along
+      root_direction = -along
+    else:
+      root_tip, root_direction = first_tip, along
+    root_quat = _quat_x_to(root_direction)
+    if self._anchor is None:
+      self._dlo.set_pose(physics, position=root_tip, quaternion=root_quat)
+      self._dlo.set_velocity(physics, velocity=np.zeros(3),
+                             angular_velocity=np.zeros(3))
+    else:
+      self._anchor.set_pose(physics, position=root_tip)
+      physics.bind(mjcf_attachment_frame(self._dlo)).quat = root_quat
+
+  # --- Stepping. ---
+
+  def before_step(self, physics, action, random_state):
+    target = self._validated_target(action)
+    self._apply_target(physics, target)
+
+  def _validated_target(self, action):
+    try:
+      action = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+      raise InvalidActionError(
+          f'The action must be numeric with shape '
+          f'({hand_consts.NUM_ACTUATORS},), got {action!r}.') from error
+    if action.shape != (hand_consts.NUM_ACTUATORS,):
+      raise InvalidActionError(
+          f'The action must have shape ({hand_consts.NUM_ACTUATORS},) -- one '
+          f'joint target (rad) per actuator {hand_consts.ACTUATOR_NAMES} -- '
+          f'got shape {action.shape}.')
+    if not np.all(np.isfinite(action)):
+      bad = [hand_consts.ACTUATOR_NAMES[i]
+             for i in np.flatnonzero(~np.isfinite(action))]
+      raise InvalidActionError(
+          f'The action must be finite; NaN or infinite targets for {bad}.')
+    return action
+
+  def _apply_target(self, physics, target):
+    """Clips a joint target to the control ranges and the 0.4 rad change
+    limit, and sends it to the actuators."""
+    target = np.clip(target, self._ctrl_range[:, 0], self._ctrl_range[:, 1])
+    target = np.clip(target, self._previous_target - MAX_TARGET_CHANGE,
+                     self._previous_target + MAX_TARGET_CHANGE)
+    physics.data.ctrl[self._actuator_ids] = target
+    self._previous_target = target
+
+  def after_step(self, physics, random_state):
+    del random_state
+    previous = self._step_state
+    state = self._measure(physics)
+    self._step_state = state
+    self._step_count += 1
+    self._update_palm_rule(physics)
+    cfg = self._config
+    self._success_streak = (self._success_streak + 1
+                            if state.distance < cfg.success_distance else 0)
+    self._disabled_streak = (self._disabled_streak + 1
+                             if state.disabled and self._disabled_terms else 0)
+    self._success = self._success_streak > rewards.SUCCESS_DWELL_STEPS
+    dropped = rewards.is_dropped(state.keypoints, state.palm,
+                                 cfg.floor_height, self._palm_rule_armed)
+    too_long_disabled = self._disabled_streak > rewards.DISABLED_LIMIT_STEPS
+    self._failure = (not self._success) and (dropped or too_long_disabled)
+    terms = {
+        'reach': rewards.reach_reward(previous.distance, state.distance,
+                                      state.controlled, self._reach_gating),
+        'disabled': (rewards.disabled_reward(state.disabled)
+                     if self._disabled_terms else 0.0),
+        'success': rewards.success_reward(self._success),
+        'failure': rewards.failure_reward(self._failure),
+    }
+    self._reward_terms = terms
+    self._reward = float(sum(terms.values()))
+    self._dropped = dropped
+
+  def _update_palm_rule(self, physics):
+    """Arms the palm-distance drop rule the first time the DLO touches the
+    hand: the DLO starts 10 cm above the palm, exactly at the rule's
+    distance, so it can only "drop away from the hand" once it has been on
+    it. (A DLO that misses the hand is caught by the floor rule.)"""
+    if not self._palm_rule_armed:
+      contact = physics.data.contact
+      geom1, geom2 = contact.geom1, contact.geom2
+      self._palm_rule_armed = bool(np.any(
+          (self._dlo_geom_mask[geom1] & self._hand_geom_mask[geom2])
+          | (self._dlo_geom_mask[geom2] & self._hand_geom_mask[geom1])))
+
+  def _measure(self, physics):
+    site_xpos = physics.data.site_xpos
+    keypoints = site_xpos[self._keypoint_ids]
+    palm = site_xpos[self._palm_id].copy()
+    controlled = geometry.is_controlled(
+        keypoints, site_xpos[self._thumb_ids], site_xpos[self._index_ids])
+    disabled = geometry.is_disabled(
+        keypoints, site_xpos[self._thumb_tip_id], site_xpos[self._wrist_id],
+        site_xpos[self._base_id])
+    return StepState(
+        keypoints=keypoints,
+        fingertips=site_xpos[self._fingertip_ids],
+        palm=palm,
+        distance=self.goal_distance(
+            keypoints[self._config.controlled_keypoint], self._goal),
+        controlled=controlled,
+        disabled=disabled)
+
+  def get_reward(self, physics):
+    del physics
+    return self._reward
+
+  def should_terminate_episode(self, physics):
+    del physics
+    return (self._success or self._failure
+            or self._step_count >= self._config.episode_steps)
+
+  def get_discount(self, physics):
+    del physics
+    return 0.0 if (self._success or self._failure) else 1.0
+
+  # --- Episode status (for info dicts, rendering and tests). ---
+
+  @property
+  def success(self):
+    return self._success
+
+  @property
+  def failure(self):
+    return self._failure
+
+  @property
+  def step_count(self):
+    return self._step_count
+
+  @property
+  def reward_terms(self):
+    """The four reward terms of the last step."""
+    return dict(self._reward_terms)
+
+  # --- Observables (paper Table "Observation Space"). ---
+
+  def _build_task_observables(self):
+    def state():
+      return self._step_state
+
+    hand_qpos = lambda physics: physics.data.qpos[self._hand_qpos_ids]
+    hand_qvel = lambda physics: physics.data.qvel[self._hand_dof_ids]
+    kp = lambda physics: state().keypoints.ravel()
+    tips = lambda physics: state().fingertips.ravel()
+    palm = lambda physics: state().palm.copy()
+    goal = lambda physics: self._goal.copy()
+    to_palm = lambda physics: (state().palm - state().keypoints).ravel()
+    palm_dist = lambda physics: np.linalg.norm(
+        state().palm - state().keypoints, axis=-1)
+    tip_dist = lambda physics: np.linalg.norm(
+        state().keypoints[:, None] - state().fingertips[None], axis=-1).ravel()
+    x = lambda: state().keypoints[self._config.controlled_keypoint]
+    goal_dist = lambda physics: np.array([state().distance])
+    goal_vec = lambda physics: self._goal - x()
+    prev = lambda physics: self._previous_target.copy()
+    callables = (hand_qpos, hand_qvel, kp, tips, palm, goal, to_palm,
+                 palm_dist, tip_dist, goal_dist, goal_vec, prev)
+    observables = {}
+    for name, fn in zip(OBSERVATION_NAMES, callables):
+      obs = observable.Generic(fn)
+      obs.enabled = True
+      observables[name] = obs
+    return observables
+
+
+def mjcf_attachment_frame(entity):
+  return mjcf.get_attachment_frame(entity.mjcf_model)
+
+
+def _axis_angle_to_quat(rotation_vector):
+  angle = np.linalg.norm(rotation_vector)
+  if angle < 1e-12:
+    return np.array([1.0, 0.0, 0.0, 0.0])
+  axis = rotation_vector / angle
+  return np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis])
+
+
+def _quat_x_to(direction):
+  """Quaternion of the rotation about z that maps +x onto `direction`."""
+  yaw = np.arctan2(direction[1], direction[0])
+  return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])

@@ -1,0 +1,37 @@
+"""DLO bending (paper Sec. "DLO Bending").
+
+P_0's end-tip is fixed; the hand is fixed 10 cm beneath P_20's initial
+position; X = P_11. G lies 0.1 to 0.4 m beneath X's initial position, and
+only its height counts: the distance used by r_reach and by the success
+test is |z(X) - z(G)|, success when it is below d for the dwell.
+"""
+
+from dexdlo_suite.tasks import base
+
+SUCCESS_DISTANCE = 0.05  # d, m (paper).
+FLOOR_HEIGHT = -0.6  # m (paper "Hand-DLO placement").
+STIFFNESS_TYPE = 'medium'  # paper "DLO parameters".
+CONTROLLED_KEYPOINT = 11  # X = P_11.
+HAND_KEYPOINT = 20  # the hand is 10 cm beneath P_20.
+GOAL_DEPTH_RANGE = (0.1, 0.4)  # m beneath X's initial position (paper).
+
+
+class Bend(base.DLOGoalTask):
+
+  def _sample_goal(self, physics, random_state):
+    x0 = self.step_keypoints(physics)[CONTROLLED_KEYPOINT]
+    depth = random_state.uniform(*GOAL_DEPTH_RANGE)
+    return x0 - [0.0, 0.0, depth]
+
+  def goal_distance(self, keypoint, goal):
+    return float(abs(keypoint[2] - goal[2]))
+
+
+def bend_config():
+  return base.TaskConfig(
+      controlled_keypoint=CONTROLLED_KEYPOINT,
+      success_distance=SUCCESS_DISTANCE,
+      floor_height=FLOOR_HEIGHT,
+      stiffness_type=STIFFNESS_TYPE,
+      placement_keypoint=HAND_KEYPOINT,
+      anchored_end='first')

@@ -1,0 +1,35 @@
+"""DLO grabbing, from the right and from the left (paper Sec. "DLO Grabbing").
+
+The DLO starts straight across the hand, 10 cm above the palm, P_0 on the
+hand's right-hand side and P_24 on its left, and falls freely. The hand must
+bring X into the palm: X = P_2 (grab right: the DLO slides from right to
+left) or X = P_22 (grab left).
+"""
+
+from dexdlo_suite import dlo as dlo_module
+from dexdlo_suite.tasks import base
+
+SUCCESS_DISTANCE = 0.08  # d, m (paper "DLO Grabbing").
+FLOOR_HEIGHT = -0.12  # m (paper "Hand-DLO placement").
+STIFFNESS_TYPE = 'medium'  # paper "DLO parameters".
+RIGHT_KEYPOINT = 2  # X = P_2.
+LEFT_KEYPOINT = 22  # X = P_22.
+# Ours: the DLO's middle keypoint starts over the palm.
+CENTRE_KEYPOINT = (dlo_module.NUM_KEYPOINTS - 1) // 2
+
+
+class Grab(base.DLOGoalTask):
+  """G is the palm (its position at reset)."""
+
+  def _sample_goal(self, physics, random_state):
+    del random_state
+    return self.palm_position(physics)
+
+
+def grab_config(controlled_keypoint):
+  return base.TaskConfig(
+      controlled_keypoint=controlled_keypoint,
+      success_distance=SUCCESS_DISTANCE,
+      floor_height=FLOOR_HEIGHT,
+      stiffness_type=STIFFNESS_TYPE,
+      placement_keypoint=CENTRE_KEYPOINT)

@@ -1,0 +1,91 @@
+"""DLO pulling (paper Sec. "DLO Pulling").
+
+A weight hangs over a fixed pulley on a string tied to P_0's tip, on the
+hand's right-hand side; the DLO starts across the hand as in grabbing. The
+hand pulls X = P_4 into the palm, lifting the weight.
+
+The string is a spatial tendon tip -> pulley -> weight with an upper length
+limit: slack when shorter, inextensible (a one-sided constraint) when taut.
+"""
+
+import numpy as np
+
+from dexdlo_suite import dlo as dlo_module
+from dexdlo_suite import props
+from dexdlo_suite.hands import shadow_hand
+from dexdlo_suite.tasks import base
+from dexdlo_suite.tasks import grab
+
+SUCCESS_DISTANCE = 0.08  # d, m (paper "DLO Pulling").
+FLOOR_HEIGHT = -0.6  # m (paper "Hand-DLO placement").
+STIFFNESS_TYPE = 'soft'  # paper "DLO parameters".
+CONTROLLED_KEYPOINT = 4  # X = P_4.
+EPISODE_STEPS = 3000  # paper "Experiment Setup".
+# Ours: the pulley is 15 cm beyond P_0's tip, at its starting height, and
+# the weight's hook starts 25 cm beneath the pulley (0.45 m above the floor).
+PULLEY_OFFSET = 0.15  # m, towards the hand's right-hand side.
+HANG_DEPTH = 0.25  # m.
+# Ours: a stiff string constraint (time constant 2 physics steps).
+STRING_SOLREF = (0.004, 1.0)
+
+
+class Pull(grab.Grab):
+  """Grabbing with a weight on P_0 over a pulley; G is the palm."""
+
+  def __init__(self, config, weight_mass=props.MAX_WEIGHT_MASS, **kwargs):
+    self._initial_weight_mass = weight_mass
+    super().__init__(config, **kwargs)
+
+  def _build_props(self):
+    self._pulley = props.Pulley()
+    self._weight = props.Weight(mass=self._initial_weight_mass)
+    self._arena.attach(self._pulley)
+    self._arena.attach(self._weight)
+    self._string = self._arena.mjcf_model.tendon.add(
+        'spatial', name='string', limited=True, range=[0, 1],
+        solreflimit=STRING_SOLREF, width=0.003, rgba=[0.9, 0.9, 0.9, 1])
+    self._string.add('site', site=self._dlo.first_tip_site)
+    self._string.add('site', site=self._pulley.string_site)
+    self._string.add('site', site=self._weight.hook_site)
+
+  @property
+  def pulley(self):
+    return self._pulley
+
+  @property
+  def weight(self):
+    return self._weight
+
+  @property
+  def string(self):
+    return self._string
+
+  def weight_mass(self, physics):
+    return self._weight.mass(physics)
+
+  def _initialize_props(self, physics, random_state):
+    del random_state
+    tip = self.dlo_start_tip()
+    pulley = tip + PULLEY_OFFSET * shadow_hand.RIGHT_SIDE_DIRECTION
+    self._pulley.set_pose(physics, position=pulley)
+    hook_offset = physics.bind(self._weight.hook_site).pos
+    self._weight.set_pose(
+        physics, position=pulley - np.array([0, 0, HANG_DEPTH]) - hook_offset)
+    physics.bind(self._weight.slide_joint).qpos = 0.0
+    physics.bind(self._weight.slide_joint).qvel = 0.0
+    physics.forward()
+    xpos = lambda site: physics.bind(site).xpos
+    pulley_site = xpos(self._pulley.string_site)
+    length = (np.linalg.norm(xpos(self._dlo.first_tip_site) - pulley_site)
+              + np.linalg.norm(pulley_site - xpos(self._weight.hook_site)))
+    physics.bind(self._string).range = [0.0, length]
+
+
+def pull_config():
+  return base.TaskConfig(
+      controlled_keypoint=CONTROLLED_KEYPOINT,
+      success_distance=SUCCESS_DISTANCE,
+      floor_height=FLOOR_HEIGHT,
+      stiffness_type=STIFFNESS_TYPE,
+      placement_keypoint=grab.CENTRE_KEYPOINT,
+      episode_steps=EPISODE_STEPS)

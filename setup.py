@@ -1,0 +1,48 @@
+"""dexdlo_suite: the DexDLO tasks as a dm_control composer suite.
+
+Versions are pinned to the ones the test suite ran on (BUILD_NOTES.md says
+why): MuJoCo results are bit-for-bit reproducible only on one version.
+torch is pinned to 2.13.0: on the build machine this resolves to a local CPU
+wheel; an unpinned torch pulls a multi-GB CUDA build.
+"""
+
+import setuptools
+
+setuptools.setup(
+    name='dexdlo_suite',
+    version='0.1.0',
+    description='DexDLO: goal-conditioned dexterous manipulation of '
+                'deformable linear objects, as a dm_control composer suite.',
+    packages=setuptools.find_packages(include=['dexdlo_suite*', 'agents*'])
+    + ['dexdlo_suite.assets'],
+    package_dir={'dexdlo_suite.assets': 'assets'},
+    package_data={'dexdlo_suite.assets': ['*.xml']},
+    python_requires='>=3.10',
+    install_requires=[
+        'absl-py>=2.1',
+        'dm-control==1.0.52',
+        'dm-env==1.6',
+        'mujoco==4.0.1',
+        'mujoco-menagerie==2026.10.4',
+        'numpy>=1.26',
+    ],
+    extras_require={
+        'train': [
+            'torch==2.13.0',
+            'stable-baselines3==2.9.2',
+            'gymnasium==1.4.0',
+            'shimmy==2.0.1',
+            'tensorboard>=2.16',
+            'matplotlib>=3.8',
+            'tqdm>=4.66',
+            'rich>=13',
+        ],
+        'render': [
+            'imageio>=2.34',
+            'imageio-ffmpeg>=0.5',
+        ],
+        'test': [
+            'pytest>=8',
+        ],
+    },
+)
