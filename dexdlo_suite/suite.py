@@ -6,12 +6,47 @@
 """
 
 from dm_control import composer
+from dm_control.utils import containers
 
-from dexdlo_suite import tasks as _tasks
+from dexdlo_suite.tasks import bend as _bend
+from dexdlo_suite.tasks import end_tip_control as _end_tip_control
+from dexdlo_suite.tasks import grab as _grab
+from dexdlo_suite.tasks import pull as _pull
 
 DOMAIN = 'dexdlo'
-ALL_TASKS = tuple((DOMAIN, name) for name in _tasks.REGISTRY)
-TASK_NAMES = tuple(_tasks.REGISTRY)
+
+# Each factory takes the task keyword arguments and returns a composer Task.
+_REGISTRY = containers.TaggedTasks()
+
+
+@_REGISTRY.add('grab')
+def grab_right(**kwargs):
+  return _grab.Grab(_grab.grab_config(_grab.RIGHT_KEYPOINT), **kwargs)
+
+
+@_REGISTRY.add('grab')
+def grab_left(**kwargs):
+  return _grab.Grab(_grab.grab_config(_grab.LEFT_KEYPOINT), **kwargs)
+
+
+@_REGISTRY.add('pull')
+def pull(**kwargs):
+  return _pull.Pull(_pull.pull_config(), **kwargs)
+
+
+@_REGISTRY.add('anchored')
+def end_tip_control(**kwargs):
+  return _end_tip_control.EndTipControl(
+      _end_tip_control.end_tip_control_config(), **kwargs)
+
+
+@_REGISTRY.add('anchored')
+def bend(**kwargs):
+  return _bend.Bend(_bend.bend_config(), **kwargs)
+
+
+TASK_NAMES = tuple(_REGISTRY)
+ALL_TASKS = tuple((DOMAIN, name) for name in TASK_NAMES)
 
 # composer.Environment defaults we change, and why:
 # - strip_singleton_obs_buffer_dim: observations of shape (k,), not (1, k).
@@ -41,10 +76,10 @@ def load(domain, task, task_kwargs=None, environment_kwargs=None):
   if domain != DOMAIN:
     raise ValueError(f'Unknown domain {domain!r}; the only domain is '
                      f'{DOMAIN!r}.')
-  if task not in _tasks.REGISTRY:
+  if task not in _REGISTRY:
     raise ValueError(f'Unknown task {task!r} in domain {DOMAIN!r}; valid '
                      f'tasks are {", ".join(TASK_NAMES)}.')
-  task_instance = _tasks.REGISTRY[task](**(task_kwargs or {}))
+  task_instance = _REGISTRY[task](**(task_kwargs or {}))
   kwargs = dict(_ENVIRONMENT_DEFAULTS)
   kwargs.update(environment_kwargs or {})
   return composer.Environment(task_instance, **kwargs)

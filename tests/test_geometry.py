@@ -1,0 +1,151 @@
+"""Constructed states for the contact-state surfaces and reward terms."""
+
+import numpy as np
+import pytest
+
+from dexdlo_suite import geometry
+from dexdlo_suite import rewards
+
+
+def _line(start, end, n=25):
+  return np.linspace(start, end, n)
+
+
+class TestSegmentTriangle:
+  TRIANGLE = np.array([[[0, 0, 0], [1, 0, 0], [0, 1, 0]]], float)
+
+  def test_crossing_segment_hits(self):
+    points = np.array([[0.2, 0.2, -1], [0.2, 0.2, 1]])
+    assert geometry.segment_triangle_intersections(points, self.TRIANGLE)[0, 0]
+
+  def test_segment_that_stops_short_misses(self):
+    points = np.array([[0.2, 0.2, -1], [0.2, 0.2, -0.01]])
+    assert not geometry.polyline_crosses(points, self.TRIANGLE)
+
+  def test_segment_outside_triangle_misses(self):
+    points = np.array([[0.8, 0.8, -1], [0.8, 0.8, 1]])
+    assert not geometry.polyline_crosses(points, self.TRIANGLE)
+
+  def test_only_the_crossing_segment_is_reported(self):
+    points = np.array([[0.2, 0.2, -2], [0.2, 0.2, -1], [0.2, 0.2, 1],
+                       [0.2, 0.2, 2]])
+    hits = geometry.segment_triangle_intersections(points, self.TRIANGLE)
+    np.testing.assert_array_equal(hits[:, 0], [False, True, False])
+
+  def test_coplanar_segment_is_not_a_crossing(self):
+    points = np.array([[0.1, 0.1, 0], [0.3, 0.1, 0]])
+    assert not geometry.polyline_crosses(points, self.TRIANGLE)
+
+
+# A thumb and an index finger held apart and upright, 4 cm apart along y,
+# like an open pinch: the controlled surface is the vertical web between.
+THUMB = np.array([[0.30, -0.05, 0.02], [0.30, -0.05, 0.05],
+                  [0.30, -0.05, 0.08], [0.30, -0.05, 0.10]])
+INDEX = np.array([[0.34, -0.01, 0.02], [0.34, -0.01, 0.05],
+                  [0.34, -0.01, 0.08], [0.34, -0.01, 0.10]])
+
+
+class TestControlledState:
+
+  def test_surface_has_six_triangles_sharing_chain_points(self):
+    triangles = geometry.controlled_surface(THUMB, INDEX)
+    assert triangles.shape == (6, 3, 3)
+    vertices = {tuple(v) for v in triangles.reshape(-1, 3)}
+    assert vertices == {tuple(v) for v in np.vstack([THUMB, INDEX])}
+
+  def test_dlo_between_thumb_and_index_is_controlled(self):
+    # The DLO runs along x through the gap between the two fingers.
+    dlo = _line([0.0, -0.03, 0.06], [0.6, -0.03, 0.06])
+    assert geometry.is_controlled(dlo, THUMB, INDEX)
+
+  def test_dlo_above_the_fingers_is_not_controlled(self):
+    dlo = _line([0.0, -0.03, 0.15], [0.6, -0.03, 0.15])
+    assert not geometry.is_controlled(dlo, THUMB, INDEX)
+
+  def test_dlo_beside_the_pinch_is_not_controlled(self):
+    dlo = _line([0.0, 0.10, 0.06], [0.6, 0.10, 0.06])
+    assert not geometry.is_controlled(dlo, THUMB, INDEX)
+
+  def test_bad_chain_shape_raises(self):
+    with pytest.raises(ValueError, match=r'\(4, 3\)'):
+      geometry.controlled_surface(THUMB[:3], INDEX)
+
+
+# Hand points at the Menagerie rest pose (world frame): base at the origin,
+# wrist on the forearm axis, thumb tip beside the palm on the -y side.
+BASE = np.array([0.0, 0.0, 0.0])
+WRIST = np.array([0.213, 0.0, 0.01])
+THUMB_TIP = np.array([0.35, -0.108, 0.012])
+
+
+class TestDisabledState:
+
+  def test_dlo_across_the_forearm_is_disabled(self):
+    dlo = _line([0.1, -0.7, 0.10], [0.1, 0.7, 0.10])
+    assert geometry.is_disabled(dlo, THUMB_TIP, WRIST, BASE)
+
+  def test_dlo_draped_over_the_wrist_is_disabled(self):
+    y = np.linspace(-0.7, 0.7, 25)
+    dlo = np.stack([np.full(25, 0.2), y, 0.08 - 0.3 * np.abs(y)], axis=1)
+    assert geometry.is_disabled(dlo, THUMB_TIP, WRIST, BASE)
+
+  def test_dlo_resting_on_the_palm_is_not_disabled(self):
+    dlo = _line([0.29, -0.7, 0.042], [0.29, 0.7, 0.042])
+    assert not geometry.is_disabled(dlo, THUMB_TIP, WRIST, BASE)
+
+  def test_dlo_on_the_fingers_is_not_disabled(self):
+    dlo = _line([0.40, -0.7, 0.04], [0.40, 0.7, 0.04])
+    assert not geometry.is_disabled(dlo, THUMB_TIP, WRIST, BASE)
+
+  def test_dlo_high_above_the_forearm_is_not_disabled(self):
+    top = geometry.DISABLED_SURFACE_HEIGHT + 0.05
+    dlo = _line([0.1, -0.7, top], [0.1, 0.7, top])
+    assert not geometry.is_disabled(dlo, THUMB_TIP, WRIST, BASE)
+
+  def test_dlo_under_the_thumb_crosses_the_thumb_wrist_plane(self):
+    # Vertical strand through the plane (T, W, B) between thumb and wrist.
+    inside = (THUMB_TIP + WRIST + BASE) / 3
+    dlo = _line(inside - [0, 0, 0.05], inside + [0, 0, 0.05])
+    assert geometry.is_disabled(dlo, THUMB_TIP, WRIST, BASE)
+
+
+class TestRewardTerms:
+
+  def test_reach_reward_pays_progress_only_when_controlled(self):
+    assert rewards.reach_reward(0.30, 0.29, controlled=True) == pytest.approx(
+        rewards.REACH_WEIGHT * 0.01)
+    assert rewards.reach_reward(0.30, 0.29, controlled=False) == 0.0
+
+  def test_reach_reward_always_charges_regress(self):
+    for controlled in (True, False):
+      assert rewards.reach_reward(
+          0.29, 0.30, controlled=controlled) == pytest.approx(-1.0)
+
+  def test_ungated_reach_reward_pays_progress_anyway(self):
+    assert rewards.reach_reward(
+        0.30, 0.29, controlled=False, gated=False) == pytest.approx(1.0)
+
+  def test_weights_are_the_papers(self):
+    assert (rewards.REACH_WEIGHT, rewards.DISABLED_WEIGHT,
+            rewards.SUCCESS_WEIGHT, rewards.FAILURE_WEIGHT) == (
+                100.0, -1.0, 100.0, -100.0)
+    assert rewards.disabled_reward(True) == -1.0
+    assert rewards.disabled_reward(False) == 0.0
+    assert rewards.success_reward(True) == 100.0
+    assert rewards.failure_reward(True) == -100.0
+
+  def test_drop_by_floor_clearance(self):
+    palm = np.zeros(3)
+    floor = -0.12
+    low = _line([0, -0.7, floor + 0.04], [0, 0.7, floor + 0.04])
+    high = low + [0, 0, 0.02]
+    assert rewards.is_dropped(low, palm, floor, palm_rule_armed=False)
+    assert not rewards.is_dropped(high, palm, floor, palm_rule_armed=False)
+
+  def test_drop_by_palm_distance_only_when_armed(self):
+    palm = np.zeros(3)
+    far = _line([0, -0.7, 0.11], [0, 0.7, 0.11])
+    near = far - [0, 0, 0.02]
+    assert rewards.is_dropped(far, palm, -0.6, palm_rule_armed=True)
+    assert not rewards.is_dropped(far, palm, -0.6, palm_rule_armed=False)
+    assert not rewards.is_dropped(near, palm, -0.6, palm_rule_armed=True)

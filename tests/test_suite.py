@@ -1,0 +1,465 @@
+"""Every registered task: build, spaces, determinism, initial geometry,
+episode ends and clear errors (imitates dm_control's suite_test)."""
+
+import os
+import subprocess
+import sys
+
+from dm_control import composer
+from dm_control import mjcf
+from dm_env import specs
+import numpy as np
+import pytest
+
+from dexdlo_suite import suite
+from dexdlo_suite.hands import shadow_hand
+from dexdlo_suite.hands import shadow_hand_constants as hand_consts
+from dexdlo_suite.tasks import base
+from dexdlo_suite.tasks import bend
+from dexdlo_suite.tasks import end_tip_control
+from dexdlo_suite.tasks import grab
+from dexdlo_suite.tasks import pull
+
+TASKS = suite.TASK_NAMES
+PAPER_SIZES = {
+    'hand_joint_positions': 24, 'hand_joint_velocities': 24,
+    'dlo_keypoint_positions': 75, 'fingertip_positions': 15,
+    'palm_position': 3, 'goal_position': 3, 'dlo_to_palm_vectors': 75,
+    'dlo_to_palm_distances': 25, 'dlo_to_fingertip_distances': 125,
+    'keypoint_to_goal_distance': 1, 'keypoint_to_goal_vector': 3,
+    'previous_action': 20,
+}
+
+
+def _load(task, seed=0, **task_kwargs):
+  return suite.load('dexdlo', task, task_kwargs=task_kwargs,
+                    environment_kwargs={'random_state': seed})
+
+
+def _random_actions(env, n, seed=0):
+  spec = env.action_spec()
+  rng = np.random.default_rng(seed)
+  return [rng.uniform(spec.minimum, spec.maximum) for _ in range(n)]
+
+
+def _run(env, actions):
+  steps = [env.reset()]
+  for action in actions:
+    steps.append(env.step(action))
+    if steps[-1].last():
+      break
+  return steps
+
+
+def test_all_tasks_are_registered():
+  assert set(TASKS) == {'grab_right', 'grab_left', 'pull', 'end_tip_control',
+                        'bend'}
+  assert suite.ALL_TASKS == tuple(('dexdlo', t) for t in TASKS)
+
+
+@pytest.fixture(scope='module', params=TASKS)
+def env(request):
+  environment = _load(request.param)
+  yield environment
+  environment.close()
+
+
+class TestEveryTask:
+
+  def test_observation_spec_is_the_papers_table(self, env):
+    spec = env.observation_spec()
+    assert tuple(spec) == base.OBSERVATION_NAMES
+    assert {k: int(np.prod(v.shape)) for k, v in spec.items()} == PAPER_SIZES
+    assert sum(int(np.prod(v.shape)) for v in spec.values()) == 393
+
+  def test_observations_match_spec_and_do_not_share_memory(self, env):
+    steps = _run(env, _random_actions(env, 3))
+    for step in steps:
+      for name, value in step.observation.items():
+        env.observation_spec()[name].validate(value)
+    first, second = steps[1].observation, steps[2].observation
+    for name in first:
+      assert not np.shares_memory(first[name], second[name]), name
+
+  def test_action_spec_is_the_actuator_ranges(self, env):
+    spec = env.action_spec()
+    assert isinstance(spec, specs.BoundedArray)
+    assert spec.shape == (hand_consts.NUM_ACTUATORS,)
+    physics = env.physics
+    ids = [physics.model.name2id(f'shadow_hand/{n}', 'actuator')
+           for n in hand_consts.ACTUATOR_NAMES]
+    np.testing.assert_array_equal(spec.minimum,
+                                  physics.model.actuator_ctrlrange[ids, 0])
+    np.testing.assert_array_equal(spec.maximum,
+                                  physics.model.actuator_ctrlrange[ids, 1])
+
+  def test_random_steps_give_finite_rewards_and_observations(self, env):
+    for step in _run(env, _random_actions(env, 50, seed=3))[1:]:
+      assert np.isfinite(step.reward)
+      assert step.discount in (0.0, 1.0)
+      for value in step.observation.values():
+        assert np.all(np.isfinite(value))
+
+  def test_observations_describe_the_state(self, env):
+    env.reset()
+    step = env.step(_random_actions(env, 1)[0])
+    task, obs = env.task, step.observation
+    keypoints = obs['dlo_keypoint_positions'].reshape(25, 3)
+    np.testing.assert_array_equal(
+        keypoints, env.physics.bind(task.dlo.keypoint_sites).xpos)
+    palm = obs['palm_position']
+    np.testing.assert_allclose(obs['dlo_to_palm_vectors'].reshape(25, 3),
+                               palm - keypoints)
+    np.testing.assert_allclose(obs['dlo_to_palm_distances'],
+                               np.linalg.norm(palm - keypoints, axis=1))
+    tips = obs['fingertip_positions'].reshape(5, 3)
+    np.testing.assert_allclose(
+        obs['dlo_to_fingertip_distances'].reshape(25, 5),
+        np.linalg.norm(keypoints[:, None] - tips[None], axis=-1))
+    x = keypoints[task.config.controlled_keypoint]
+    np.testing.assert_allclose(obs['keypoint_to_goal_vector'],
+                               obs['goal_position'] - x)
+    assert obs['keypoint_to_goal_distance'][0] == pytest.approx(
+        task.goal_distance(x, obs['goal_position']))
+    np.testing.assert_array_equal(obs['goal_position'], task.goal)
+    np.testing.assert_array_equal(
+        obs['previous_action'],
+        env.physics.bind(task.hand.actuators).ctrl)
+
+
+@pytest.mark.parametrize('task', TASKS)
+def test_same_seed_same_episode_bit_for_bit(task):
+  runs = []
+  for _ in range(2):
+    env = _load(task, seed=7)
+    steps = _run(env, _random_actions(env, 100, seed=1))
+    runs.append(steps)
+    env.close()
+  assert len(runs[0]) == len(runs[1])
+  for a, b in zip(*runs):
+    for name in a.observation:
+      np.testing.assert_array_equal(a.observation[name], b.observation[name])
+    assert a.reward == b.reward
+
+
+@pytest.mark.parametrize('task', ['end_tip_control', 'bend'])
+def test_different_seeds_draw_different_goals(task):
+  # Below 10 successes nothing else is randomized (paper "Experiment Setup"),
+  # so the goal is what a seed changes in these tasks.
+  goals = []
+  for seed in (1, 2):
+    env = _load(task, seed=seed)
+    goals.append(env.reset().observation['goal_position'])
+  assert not np.allclose(goals[0], goals[1])
+
+
+def test_same_environment_draws_a_new_goal_each_episode():
+  env = _load('end_tip_control', seed=1)
+  first = env.reset().observation['goal_position']
+  second = env.reset().observation['goal_position']
+  assert not np.allclose(first, second)
+
+
+class TestInitialGeometry:
+
+  @pytest.mark.parametrize('task', TASKS)
+  def test_dlo_starts_straight_across_the_hand(self, task):
+    env = _load(task)
+    env.reset()
+    state = env.task.step_state
+    keypoints = state.keypoints
+    # Straight along +y: P_0 on the hand's right-hand (-y) side.
+    steps = np.diff(keypoints, axis=0)
+    np.testing.assert_allclose(
+        steps / np.linalg.norm(steps, axis=1, keepdims=True),
+        np.tile(-shadow_hand.RIGHT_SIDE_DIRECTION, (24, 1)), atol=1e-9)
+    assert keypoints[0, 1] < state.palm[1] < keypoints[24, 1]
+    placed = keypoints[env.task.config.placement_keypoint]
+    np.testing.assert_allclose(placed, state.palm + [0, 0, 0.10], atol=1e-9)
+
+  def test_grab_dlo_middle_is_over_the_palm(self):
+    env = _load('grab_right')
+    env.reset()
+    assert env.task.config.placement_keypoint == 12
+
+  @pytest.mark.parametrize('task, keypoint', [('end_tip_control', 7),
+                                              ('bend', 20)])
+  def test_hand_is_10cm_beneath_the_named_keypoint(self, task, keypoint):
+    env = _load(task)
+    env.reset()
+    state = env.task.step_state
+    np.testing.assert_allclose(state.keypoints[keypoint] - state.palm,
+                               [0, 0, 0.10], atol=1e-9)
+
+  @pytest.mark.parametrize('task, tip', [('end_tip_control', 'last'),
+                                         ('bend', 'first')])
+  def test_fixed_end_stays_fixed(self, task, tip):
+    env = _load(task)
+    env.reset()
+    site = getattr(env.task.dlo, f'{tip}_tip_site')
+    start = env.physics.bind(site).xpos.copy()
+    for action in _random_actions(env, 150, seed=5):
+      if env.step(action).last():
+        break
+    np.testing.assert_allclose(env.physics.bind(site).xpos, start, atol=1e-6)
+
+  def test_free_dlo_falls(self):
+    env = _load('grab_right')
+    env.reset()
+    z0 = env.task.step_state.keypoints[:, 2].max()
+    for _ in range(10):
+      env.step(np.zeros(20))
+    assert env.task.step_state.keypoints[:, 2].max() < z0 - 0.004
+
+  def test_weight_hangs_beneath_the_pulley_on_a_taut_string(self):
+    env = _load('pull')
+    env.reset()
+    physics, task = env.physics, env.task
+    pulley = physics.bind(task.pulley.string_site).xpos.copy()
+    hook = physics.bind(task.weight.hook_site).xpos.copy()
+    np.testing.assert_allclose(hook[:2], pulley[:2], atol=1e-9)
+    assert pulley[2] - hook[2] == pytest.approx(pull.HANG_DEPTH)
+    tip = physics.bind(task.dlo.first_tip_site).xpos
+    assert np.dot(pulley - tip, shadow_hand.RIGHT_SIDE_DIRECTION) > 0
+    assert hook[2] > task.config.floor_height
+    string = physics.bind(task.string)
+    assert string.length == pytest.approx(string.range[1])
+    # The weight hangs on the string: it stays taut (never longer than its
+    # limit by more than 1 mm) and the weight stays beneath the pulley.
+    for _ in range(20):
+      env.step(np.zeros(20))
+      assert string.length == pytest.approx(string.range[1], abs=1e-3)
+    np.testing.assert_allclose(physics.bind(task.weight.hook_site).xpos[:2],
+                               pulley[:2], atol=1e-9)
+
+  def test_pull_weight_mass_is_settable(self):
+    env = _load('pull', weight_mass=0.25)
+    env.reset()
+    assert env.task.weight_mass(env.physics) == pytest.approx(0.25)
+    with pytest.raises(ValueError, match='0.4'):
+      _load('pull', weight_mass=0.5)
+
+
+class TestEpisodeEnds:
+
+  def test_success_after_the_dwell_ends_with_discount_zero(self):
+    """X starts at G: it stays within d for the 6 steps the dwell needs."""
+
+    class XStartsAtGoal(grab.Grab):
+
+      def _sample_goal(self, physics, random_state):
+        return self.step_keypoints(physics)[self.config.controlled_keypoint]
+
+    env = composer.Environment(
+        XStartsAtGoal(grab.grab_config(grab.RIGHT_KEYPOINT)),
+        strip_singleton_obs_buffer_dim=True)
+    env.reset()
+    steps = [env.step(np.zeros(20)) for _ in range(6)]
+    assert [s.last() for s in steps] == [False] * 5 + [True]
+    assert env.task.success and not env.task.failure
+    assert steps[-1].discount == 0.0
+    terms = env.task.reward_terms
+    assert terms['success'] == 100.0 and terms['failure'] == 0.0
+    assert steps[-1].reward == pytest.approx(sum(terms.values()))
+    assert all(s.discount == 1.0 for s in steps[:-1])
+
+  def test_dlo_that_misses_the_hand_fails_on_the_floor(self):
+
+    class HandAway(grab.Grab):
+
+      def _hand_base_offset(self, random_state):
+        return np.array([0.0, 0.0, -1.0])  # Below the floor: DLO misses it.
+
+    env = composer.Environment(
+        HandAway(grab.grab_config(grab.RIGHT_KEYPOINT)),
+        strip_singleton_obs_buffer_dim=True)
+    env.reset()
+    for _ in range(200):
+      step = env.step(np.zeros(20))
+      if step.last():
+        break
+    assert step.last() and env.task.failure and not env.task.success
+    assert step.discount == 0.0
+    assert env.task.reward_terms['failure'] == -100.0
+    assert (env.task.step_state.keypoints[:, 2].max()
+            < grab.FLOOR_HEIGHT + 0.05)
+
+  def test_dlo_lifted_away_from_the_hand_is_a_drop(self):
+    env = _load('grab_right')
+    env.reset()
+    for _ in range(40):  # Falls onto the hand: the palm rule arms.
+      assert not env.step(np.zeros(20)).last()
+    frame = env.task.dlo
+    position = env.physics.bind(
+        mjcf.get_frame_freejoint(frame.mjcf_model)).qpos
+    position[2] += 0.5
+    step = env.step(np.zeros(20))
+    assert step.last() and env.task.failure and step.discount == 0.0
+
+  def test_disabled_for_more_than_50_steps_fails(self):
+    env = _load('grab_right')
+    env.reset()
+    joint = mjcf.get_frame_freejoint(env.task.dlo.mjcf_model)
+    # Hold the DLO straight across the forearm, 12 cm up: it crosses the
+    # disabled curtain every step.
+    across_forearm = env.physics.bind(joint).qpos.copy()
+    across_forearm[0] = 0.1
+    rewards_seen = []
+    for _ in range(51):
+      env.physics.bind(joint).qpos = across_forearm
+      env.physics.bind(joint).qvel = 0
+      step = env.step(np.zeros(20))
+      rewards_seen.append(env.task.reward_terms['disabled'])
+      if step.last():
+        break
+    assert env.task.step_state.disabled
+    assert rewards_seen == [-1.0] * 51
+    assert step.last() and env.task.failure and step.discount == 0.0
+
+  def test_time_limit_ends_with_discount_one(self):
+    config = grab.grab_config(grab.LEFT_KEYPOINT)
+    short = base.TaskConfig(**{**config.__dict__, 'episode_steps': 8})
+    env = composer.Environment(grab.Grab(short),
+                                     strip_singleton_obs_buffer_dim=True)
+    env.reset()
+    steps = [env.step(np.zeros(20)) for _ in range(8)]
+    assert [s.last() for s in steps] == [False] * 7 + [True]
+    assert steps[-1].discount == 1.0
+    assert not env.task.success and not env.task.failure
+
+  @pytest.mark.parametrize('name, steps', [('grab_right', 1500),
+                                           ('pull', 3000), ('bend', 1500)])
+  def test_episode_limits_are_the_papers(self, name, steps):
+    assert _load(name).task.config.episode_steps == steps
+
+
+class TestTaskDefinitions:
+
+  @pytest.mark.parametrize('name, keypoint, distance, floor, stiffness', [
+      ('grab_right', 2, 0.08, -0.12, 'medium'),
+      ('grab_left', 22, 0.08, -0.12, 'medium'),
+      ('pull', 4, 0.08, -0.6, 'soft'),
+      ('end_tip_control', 0, 0.05, -0.12, 'stiff'),
+      ('bend', 11, 0.05, -0.6, 'medium'),
+  ])
+  def test_paper_parameters(self, name, keypoint, distance, floor, stiffness):
+    config = _load(name).task.config
+    assert (config.controlled_keypoint, config.success_distance,
+            config.floor_height, config.stiffness_type) == (
+                keypoint, distance, floor, stiffness)
+
+  def test_grab_goal_is_the_palm(self):
+    env = _load('grab_right')
+    step = env.reset()
+    np.testing.assert_array_equal(step.observation['goal_position'],
+                                  step.observation['palm_position'])
+
+  def test_end_tip_goals_lie_in_the_ball(self):
+    env = _load('end_tip_control', seed=3)
+    for _ in range(20):
+      env.reset()
+      state = env.task.step_state
+      centre = 0.5 * (state.keypoints[0] + state.palm)
+      assert np.linalg.norm(env.task.goal - centre) <= (
+          end_tip_control.GOAL_BALL_RADIUS)
+
+  def test_bend_goal_is_beneath_x_and_only_height_counts(self):
+    env = _load('bend', seed=4)
+    for _ in range(20):
+      env.reset()
+      x0 = env.task.step_state.keypoints[bend.CONTROLLED_KEYPOINT]
+      goal = env.task.goal
+      np.testing.assert_allclose(goal[:2], x0[:2])
+      assert 0.1 <= x0[2] - goal[2] <= 0.4
+    task = env.task
+    assert task.goal_distance(np.array([5.0, 5.0, 1.0]),
+                              np.array([0.0, 0.0, 0.98])) == pytest.approx(0.02)
+
+
+class TestActions:
+
+  def test_target_change_is_limited_to_04_rad_per_step(self):
+    env = _load('grab_right')
+    env.reset()
+    spec = env.action_spec()
+    ctrl = lambda: env.physics.bind(env.task.hand.actuators).ctrl.copy()
+    before = ctrl()
+    env.step(spec.maximum)
+    after = ctrl()
+    expected = np.minimum(spec.maximum, before + base.MAX_TARGET_CHANGE)
+    np.testing.assert_allclose(after, expected)
+    assert np.max(np.abs(after - before)) <= base.MAX_TARGET_CHANGE + 1e-12
+
+  def test_out_of_range_targets_are_clipped_to_the_ranges(self):
+    env = _load('grab_right')
+    env.reset()
+    spec = env.action_spec()
+    for _ in range(20):
+      env.step(spec.maximum + 10.0)
+    np.testing.assert_allclose(
+        env.physics.bind(env.task.hand.actuators).ctrl, spec.maximum)
+
+  @pytest.mark.parametrize('action, message', [
+      (np.full(20, np.nan), 'finite'),
+      (np.r_[np.zeros(19), np.inf], 'finite'),
+      (np.zeros(19), 'shape'),
+      (np.zeros((2, 20)), 'shape'),
+      (['a'] * 20, 'numeric'),
+  ])
+  def test_bad_actions_raise_clear_errors(self, action, message):
+    env = _load('grab_right')
+    env.reset()
+    before = env.physics.data.ctrl.copy()
+    with pytest.raises(base.InvalidActionError, match=message):
+      env.step(action)
+    np.testing.assert_array_equal(env.physics.data.ctrl, before)
+
+
+class TestErrors:
+
+  def test_unknown_task_lists_valid_names(self):
+    with pytest.raises(ValueError, match='grab_right.*bend'):
+      suite.load('dexdlo', 'grab_middle')
+
+  def test_unknown_domain_names_the_domain(self):
+    with pytest.raises(ValueError, match="'dexdlo'"):
+      suite.load('cartpole', 'grab_right')
+
+  def test_missing_hand_model_names_menagerie_root(self, tmp_path):
+    code = ('from dexdlo_suite import suite\n'
+            'suite.load("dexdlo", "grab_right")\n')
+    env = dict(os.environ, MENAGERIE_ROOT=str(tmp_path))
+    result = subprocess.run([sys.executable, '-c', code], env=env,
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode != 0
+    assert 'HandModelNotFoundError' in result.stderr
+    assert 'MENAGERIE_ROOT' in result.stderr.splitlines()[-1]
+
+
+class TestContactStatesOnTheHand:
+
+  def _hand_points(self, env):
+    env.reset()
+    task, physics = env.task, env.physics
+    xpos = lambda name: physics.bind(task.hand.surface_site(name)).xpos.copy()
+    thumb = np.array([xpos(n) for n in hand_consts.THUMB_CHAIN])
+    index = np.array([xpos(n) for n in hand_consts.INDEX_CHAIN])
+    return thumb, index, xpos('thtip'), xpos('wrist'), xpos('base')
+
+  def test_strand_through_the_thumb_index_web_is_controlled(self):
+    env = _load('grab_right')
+    thumb, index, *_ = self._hand_points(env)
+    centre = (thumb[1] + index[1] + thumb[2] + index[2]) / 4
+    strand = np.linspace(centre - [0, 0, 0.1], centre + [0, 0, 0.1], 25)
+    assert base.geometry.is_controlled(strand, thumb, index)
+    assert not base.geometry.is_controlled(strand + [0, 0, 0.2], thumb, index)
+
+  def test_dlo_at_rest_on_the_open_hand_is_neither_state(self):
+    env = _load('grab_right')
+    env.reset()
+    for _ in range(100):
+      assert not env.step(np.zeros(20)).last()
+    state = env.task.step_state
+    assert not state.disabled and not state.controlled
+    # ... and it rests on the hand: within the palm drop distance.
+    assert np.min(np.linalg.norm(state.keypoints - state.palm, axis=1)) < 0.05
