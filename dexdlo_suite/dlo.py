@@ -51,6 +51,15 @@ def _check_positive(name, value):
                      f'got {value!r}.')
 
 
+def _check_shape(num_segments, length, radius):
+  segment_length = length / num_segments
+  if 2 * radius >= segment_length:
+    raise ValueError(
+        f'radius {radius} m is too large for segments of '
+        f'{segment_length:.4f} m (length {length} m / {num_segments}): '
+        'the diameter must be smaller than a segment.')
+
+
 class DLO(composer.Entity):
   """Chain of capsules on ball joints: a rope or cable."""
 
@@ -95,19 +104,16 @@ class DLO(composer.Entity):
     if anchored_end not in ANCHORED_ENDS:
       raise ValueError(f'anchored_end must be one of {ANCHORED_ENDS}, got '
                        f'{anchored_end!r}.')
-    segment_length = length / num_segments
-    if 2 * radius >= segment_length:
-      raise ValueError(
-          f'radius {radius} m is too large for segments of '
-          f'{segment_length:.4f} m (length {length} m / {num_segments}): '
-          'the diameter must be smaller than a segment.')
+    _check_shape(num_segments, length, radius)
 
     self._num_segments = int(num_segments)
-    self._segment_length = segment_length
     self._anchored_end = anchored_end
     self._mjcf_root = mjcf.RootElement(model=name)
+    # priority: DLO contacts take the DLO's friction (MuJoCo otherwise uses
+    # the larger of the two geoms' coefficients, and the hand's and the
+    # floor's 1.0 would hide the DLO's friction and its randomization).
     self._mjcf_root.default.geom.set_attributes(
-        type='capsule', size=[radius], mass=mass / num_segments,
+        type='capsule', priority=1,
         friction=[friction, TORSIONAL_FRICTION, ROLLING_FRICTION],
         contype=_DLO_CONTYPE,
         conaffinity=(_DLO_SELF_CONAFFINITY if self_collision
@@ -122,30 +128,56 @@ class DLO(composer.Entity):
     bodies, joints, keypoints = {}, {}, {}
     parent = self._mjcf_root.worldbody
     for position_in_chain, index in enumerate(order):
-      body = parent.add(
-          'body', name=f'segment_{index:02d}',
-          pos=[0, 0, 0] if position_in_chain == 0 else [segment_length, 0, 0])
+      body = parent.add('body', name=f'segment_{index:02d}')
       if position_in_chain > 0 or anchored_end is not None:
         joints[index] = body.add('joint', name=f'joint_{index:02d}')
-      body.add('geom', name=f'capsule_{index:02d}',
-               fromto=[radius, 0, 0, segment_length - radius, 0, 0])
+      body.add('geom', name=f'capsule_{index:02d}')
       keypoints[index] = body.add(
-          'site', name=f'keypoint_{index:02d}', pos=[segment_length / 2, 0, 0],
-          size=[radius * 0.3], rgba=[1, 1, 1, 1], group=4)
+          'site', name=f'keypoint_{index:02d}', rgba=[1, 1, 1, 1], group=4)
       bodies[index] = body
       parent = body
     # End-tip sites: P_0's outer tip and P_{n-1}'s outer tip.
-    first_tip = 0.0 if anchored_end != 'last' else segment_length
-    last_tip = segment_length if anchored_end != 'last' else 0.0
-    self._first_tip = bodies[0].add('site', name='tip_first',
-                                    pos=[first_tip, 0, 0], size=[0.005])
+    self._first_tip = bodies[0].add('site', name='tip_first', size=[0.005])
     self._last_tip = bodies[self._num_segments - 1].add(
-        'site', name='tip_last', pos=[last_tip, 0, 0], size=[0.005])
+        'site', name='tip_last', size=[0.005])
     self._bodies = tuple(bodies[i] for i in range(self._num_segments))
     self._keypoint_sites = tuple(
         keypoints[i] for i in range(self._num_segments))
     self._joints = tuple(joints[i] for i in sorted(joints))
     self._capsules = tuple(b.geom[0] for b in self._bodies)
+    self._dimensions = None
+    self.set_dimensions(length=length, radius=radius, mass=mass)
+
+  def set_dimensions(self, length, radius, mass):
+    """Sets the DLO's length (m), radius (m) and mass (kg) in its MJCF.
+
+    These change the compiled model: a physics compiled before the call
+    does not see them (the environment recompiles). Returns whether anything
+    changed.
+    """
+    for label, value in (('length', length), ('radius', radius),
+                         ('mass', mass)):
+      _check_positive(label, value)
+    _check_shape(self._num_segments, length, radius)
+    dimensions = (float(length), float(radius), float(mass))
+    if dimensions == self._dimensions:
+      return False
+    self._dimensions = dimensions
+    segment = length / self._num_segments
+    self._segment_length = segment
+    self._mjcf_root.default.geom.set_attributes(
+        size=[radius], mass=mass / self._num_segments)
+    root = self._mjcf_root.worldbody.body[0]
+    for body in self._bodies:
+      body.pos = [0, 0, 0] if body is root else [segment, 0, 0]
+      body.geom[0].fromto = [radius, 0, 0, segment - radius, 0, 0]
+    for site in self._keypoint_sites:
+      site.pos = [segment / 2, 0, 0]
+      site.size = [radius * 0.3]
+    anchored_last = self._anchored_end == 'last'
+    self._first_tip.pos = [segment if anchored_last else 0.0, 0, 0]
+    self._last_tip.pos = [0.0 if anchored_last else segment, 0, 0]
+    return True
 
   @property
   def mjcf_model(self):
@@ -159,6 +191,21 @@ class DLO(composer.Entity):
   def segment_length(self):
     """Centre-line length of one segment, m."""
     return self._segment_length
+
+  @property
+  def length(self):
+    """Tip-to-tip length, m (as last set in the MJCF)."""
+    return self._dimensions[0]
+
+  @property
+  def radius(self):
+    """Capsule radius, m (as last set in the MJCF)."""
+    return self._dimensions[1]
+
+  @property
+  def mass(self):
+    """Total mass, kg (as last set in the MJCF)."""
+    return self._dimensions[2]
 
   @property
   def anchored_end(self):

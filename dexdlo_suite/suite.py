@@ -7,6 +7,7 @@
 
 from dm_control import composer
 
+from dexdlo_suite import environment as _environment
 from dexdlo_suite import tasks as _tasks
 
 DOMAIN = 'dexdlo'
@@ -16,7 +17,9 @@ TASK_NAMES = tuple(_tasks.REGISTRY)
 # composer.Environment defaults we change, and why:
 # - strip_singleton_obs_buffer_dim: observations of shape (k,), not (1, k).
 # - recompile_mjcf_every_episode: the model is the same every episode unless
-#   the task says otherwise; a recompile costs a fraction of a second.
+#   the task says otherwise (`environment.Environment` asks it: the
+#   curriculum changes the DLO's length, radius and mass); a recompile costs
+#   ~0.05 s.
 # - time_limit: the task ends the episode after its integer number of
 #   control steps (discount 1); a float time limit can be off by one step.
 _ENVIRONMENT_DEFAULTS = dict(
@@ -26,7 +29,8 @@ _ENVIRONMENT_DEFAULTS = dict(
 
 
 def load(domain, task, task_kwargs=None, environment_kwargs=None):
-  """Builds a DexDLO task and returns its `composer.Environment`.
+  """Builds a DexDLO task and returns its `environment.Environment`: a
+  `composer.Environment` that recompiles when the task changed the model.
 
   Args:
     domain: must be "dexdlo".
@@ -47,4 +51,4 @@ def load(domain, task, task_kwargs=None, environment_kwargs=None):
   task_instance = _tasks.REGISTRY[task](**(task_kwargs or {}))
   kwargs = dict(_ENVIRONMENT_DEFAULTS)
   kwargs.update(environment_kwargs or {})
-  return composer.Environment(task_instance, **kwargs)
+  return _environment.Environment(task_instance, **kwargs)

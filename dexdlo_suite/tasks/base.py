@@ -15,7 +15,16 @@ Conventions (the paper is silent on these; see README "Definitions"):
 - Action: 20 joint targets. Each target is clipped to its actuator's control
   range, then to within 0.4 rad of the target sent at the previous control
   step (the previous *executed* target; at reset, the initial target).
-- "previous action" observation = the target executed at the previous step.
+- "previous action" observation = the target executed at the previous step
+  (with its action noise, clipped: what the hand was commanded).
+
+Domain randomization (paper Sec. "Experiment Setup"; the pieces are in
+`dexdlo_suite.randomization`): the task counts its own successes, and the
+count sets how widely the DLO and the placement vary and how much noise the
+observations and actions get. What changes the compiled model (the DLO's
+radius, length and mass) is set in `initialize_episode_mjcf`, and
+`mjcf_changed` tells the environment (`dexdlo_suite.environment`) to
+recompile; the rest (stiffness, friction, placement) is set at run time.
 """
 
 import dataclasses
@@ -31,6 +40,7 @@ from dexdlo_suite import arena as arena_module
 from dexdlo_suite import dlo as dlo_module
 from dexdlo_suite import geometry
 from dexdlo_suite import props
+from dexdlo_suite import randomization
 from dexdlo_suite import rewards
 from dexdlo_suite.hands import shadow_hand
 from dexdlo_suite.hands import shadow_hand_constants as hand_consts
@@ -56,6 +66,25 @@ OBSERVATION_NAMES = (
     'keypoint_to_goal_vector',
     'previous_action',
 )
+
+# Ablation switches (paper "Ablation Studies on Reward Function and
+# Observations"), task kwargs `reward_ablations` and `observation_ablations`.
+REWARD_ABLATIONS = (
+    'no_controlled_gating',  # r_reach's positive part without 1_controlled.
+    'no_disabled',  # no r_disabled and no disabled-state failure.
+)
+OBSERVATION_ABLATIONS = (
+    'no_palm',  # no palm position, DLO-to-palm vectors and distances (103).
+    'no_joint_velocities',  # no hand joint velocities (24).
+    'nine_keypoints',  # 9 evenly spaced keypoints instead of 25 (192).
+)
+_REMOVED_OBSERVATIONS = {
+    'no_palm': ('palm_position', 'dlo_to_palm_vectors',
+                'dlo_to_palm_distances'),
+    'no_joint_velocities': ('hand_joint_velocities',),
+    'nine_keypoints': (),
+}
+NUM_ABLATION_KEYPOINTS = 9  # paper: "only 9 keypoints rather than ... 25".
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,25 +117,58 @@ class InvalidActionError(ValueError):
 class DLOGoalTask(composer.Task):
   """Base class: move keypoint X of a DLO to G with a fixed Shadow Hand."""
 
-  def __init__(self, config, reach_gating=True, disabled_terms=True):
+  def __init__(self, config, randomize=True, initial_successes=0,
+               ranges=None, reward_ablations=(), observation_ablations=()):
     """Builds the scene.
 
     Args:
       config: the `TaskConfig` of the concrete task.
-      reach_gating: pay the positive part of r_reach only in the controlled
-        state (paper); False is the ablation without 1_controlled.
-      disabled_terms: use r_disabled and its failure condition (paper); False
-        is the ablation without them.
+      randomize: follow the paper's success-driven randomization and noise
+        (`dexdlo_suite.randomization`); False turns all of it off.
+      initial_successes: the success count the curriculum starts from (an
+        evaluation at the full ranges: 1000).
+      ranges: a `randomization.Ranges`; default the paper's tables.
+      reward_ablations: names from `REWARD_ABLATIONS`, any combination.
+      observation_ablations: names from `OBSERVATION_ABLATIONS`, any
+        combination; removed observables are absent from the observation.
+
+    Raises:
+      ValueError: an unknown ablation name, a negative success count or a
+        range outside physical limits.
     """
     self._config = config
-    self._reach_gating = bool(reach_gating)
-    self._disabled_terms = bool(disabled_terms)
+    reward_ablations = _check_names('reward_ablations', reward_ablations,
+                                    REWARD_ABLATIONS)
+    self._observation_ablations = _check_names(
+        'observation_ablations', observation_ablations, OBSERVATION_ABLATIONS)
+    self._reach_gating = 'no_controlled_gating' not in reward_ablations
+    self._disabled_terms = 'no_disabled' not in reward_ablations
+    self._reward_ablations = reward_ablations
+    self._randomize = bool(randomize)
+    self._curriculum = randomization.CurriculumState(initial_successes)
+    self._ranges = randomization.PAPER_RANGES if ranges is None else ranges
+    if not isinstance(self._ranges, randomization.Ranges):
+      raise ValueError(f'ranges must be a randomization.Ranges, got '
+                       f'{type(ranges).__name__}.')
     self._arena = arena_module.DLOArena(floor_height=config.floor_height)
     self._hand = shadow_hand.ShadowHand()
     self._arena.attach(self._hand)
     self._dlo = dlo_module.DLO(
         stiffness=dlo_module.STIFFNESS[config.stiffness_type],
         anchored_end=config.anchored_end)
+    self._dlo_parameters = randomization.DLOParameters(
+        radius=self._dlo.radius, length=self._dlo.length,
+        mass=self._dlo.mass, friction=dlo_module.FRICTION,
+        stiffness=dlo_module.STIFFNESS[config.stiffness_type])
+    self._range_fraction = 0.0
+    self._noise_fraction = 0.0
+    self._episode_drawn = False
+    self._hand_offset = np.zeros(3)
+    keypoints = np.arange(self._dlo.num_segments)
+    if 'nine_keypoints' in self._observation_ablations:
+      keypoints = np.round(np.linspace(0, self._dlo.num_segments - 1,
+                                       NUM_ABLATION_KEYPOINTS)).astype(int)
+    self._observed_keypoints = keypoints
     if config.anchored_end is None:
       self._anchor = None
       self._arena.add_free_entity(self._dlo)
@@ -191,11 +253,89 @@ class DLOGoalTask(composer.Task):
     """The `StepState` of the last control step (or of the reset)."""
     return self._step_state
 
+  # --- Curriculum, randomization and ablations. ---
+
+  @property
+  def randomize(self):
+    return self._randomize
+
+  @property
+  def curriculum_state(self):
+    """A copy of the curriculum's `randomization.CurriculumState`."""
+    return randomization.CurriculumState(self._curriculum.successes)
+
+  @curriculum_state.setter
+  def curriculum_state(self, state):
+    """Restores the curriculum (takes effect from the next episode)."""
+    if not isinstance(state, randomization.CurriculumState):
+      raise ValueError(f'curriculum_state must be a '
+                       f'randomization.CurriculumState, got {state!r}.')
+    self._curriculum = randomization.CurriculumState(state.successes)
+
+  @property
+  def successes(self):
+    """Episodes of this task that ended in success (plus
+    `initial_successes`)."""
+    return self._curriculum.successes
+
+  @property
+  def range_fraction(self):
+    """Fraction of the full ranges the current episode was drawn from."""
+    return self._range_fraction
+
+  @property
+  def noise_fraction(self):
+    """Fraction of the table's noise sigma in the current episode."""
+    return self._noise_fraction
+
+  @property
+  def ranges(self):
+    return self._ranges
+
+  @property
+  def dlo_parameters(self):
+    """The `randomization.DLOParameters` of the current episode."""
+    return self._dlo_parameters
+
+  @property
+  def hand_base_offset(self):
+    """The hand base's offset from its default in this episode, m."""
+    return self._hand_offset.copy()
+
+  @property
+  def reward_ablations(self):
+    return self._reward_ablations
+
+  @property
+  def observation_ablations(self):
+    return self._observation_ablations
+
+  @property
+  def observation_names(self):
+    """The enabled observables, in the paper's table order."""
+    return tuple(self._task_observables)
+
+  @property
+  def observed_keypoints(self):
+    """Indices of the keypoints the observation shows."""
+    return tuple(int(i) for i in self._observed_keypoints)
+
+  @property
+  def mjcf_changed(self):
+    """Whether the DLO's MJCF changed since the physics was compiled."""
+    return self._dlo_dimensions() != self._compiled_dimensions
+
+  def _dlo_dimensions(self):
+    return (self._dlo.length, self._dlo.radius, self._dlo.mass)
+
   # --- Compile-time bindings. ---
 
   def after_compile(self, physics, random_state):
     del random_state
+    self._compiled_dimensions = self._dlo_dimensions()
     bind = physics.bind
+    self._dlo_geom_ids = np.array(bind(self._dlo.capsules).element_id)
+    self._dlo_joint_ids = np.array(bind(self._dlo.joints).element_id)
     self._actuator_ids = np.array(bind(self._hand.actuators).element_id)
     self._ctrl_range = np.array(physics.model.actuator_ctrlrange[
         self._actuator_ids])
@@ -237,17 +377,57 @@ class DLOGoalTask(composer.Task):
   # --- Episode initialisation. ---
 
   def _hand_base_offset(self, random_state):
-    """Offset of the hand base from its default (the origin), m."""
-    del random_state
-    return np.zeros(3)
+    """Offset of the hand base from its default (the origin), m: each axis
+    uniform in the curriculum's share of +-0.04 m."""
+    return np.asarray(self._ranges.hand_base_offset.sample(
+        random_state, self._range_fraction, size=3), float)
 
   def _dlo_joint_rotations(self, random_state, num_joints):
-    """Initial rotation vectors (rad) of the DLO's ball joints."""
-    del random_state
-    return np.zeros((num_joints, 3))
+    """Initial rotation vectors (rad) of the DLO's ball joints: each
+    component uniform in the curriculum's share of +-0.02 rad."""
+    return np.asarray(self._ranges.dlo_joint_angle.sample(
+        random_state, self._range_fraction, size=(num_joints, 3)), float)
+
+  def _draw_episode(self, random_state):
+    """Sets this episode's range and noise fractions from the success
+    count, and draws its DLO."""
+    successes = self._curriculum.successes
+    self._range_fraction = (randomization.range_fraction(successes)
+                            if self._randomize else 0.0)
+    self._noise_fraction = (randomization.noise_fraction(successes)
+                            if self._randomize else 0.0)
+    if self._randomize:
+      self._dlo_parameters = self._ranges.sample_dlo(
+          random_state, self._range_fraction, self._config.stiffness_type)
+    self._episode_drawn = True
+
+  def initialize_episode_mjcf(self, random_state):
+    self._draw_episode(random_state)
+    parameters = self._dlo_parameters
+    self._dlo.set_dimensions(length=parameters.length,
+                             radius=parameters.radius, mass=parameters.mass)
 
   def initialize_episode(self, physics, random_state):
-    self._place_hand(physics, self._hand_base_offset(random_state))
+    if not self._episode_drawn:
+      # An environment that skipped `initialize_episode_mjcf` this episode.
+      self._draw_episode(random_state)
+      parameters = self._dlo_parameters
+      if (parameters.length, parameters.radius,
+          parameters.mass) != self._compiled_dimensions:
+        raise RuntimeError(
+            'This episode draws a new DLO length, radius or mass, which needs '
+            'a recompile: use dexdlo_suite.suite.load (or '
+            'dexdlo_suite.environment.Environment), which calls '
+            'initialize_episode_mjcf and recompiles when the model changed.')
+    self._episode_drawn = False
+    if self._randomize:
+      physics.model.jnt_stiffness[self._dlo_joint_ids] = (
+          self._dlo_parameters.stiffness)
+      physics.model.geom_friction[self._dlo_geom_ids, 0] = (
+          self._dlo_parameters.friction)
+    self._hand_offset = np.asarray(self._hand_base_offset(random_state),
+                                   float)
+    self._place_hand(physics, self._hand_offset)
     self._place_dlo(physics, random_state)
     self._initialize_props(physics, random_state)
     physics.forward()
@@ -307,6 +487,10 @@ class DLOGoalTask(composer.Task):
 
   def before_step(self, physics, action, random_state):
     target = self._validated_target(action)
+    action_noise = randomization.ACTION_NOISE_SIGMA * self._noise_fraction
+    if action_noise > 0:
+      target = target + random_state.normal(0.0, action_noise,
+                                            size=target.shape)
     self._apply_target(physics, target)
 
   def _validated_target(self, action):
@@ -349,7 +533,10 @@ class DLOGoalTask(composer.Task):
                             if state.distance < cfg.success_distance else 0)
     self._disabled_streak = (self._disabled_streak + 1
                              if state.disabled and self._disabled_terms else 0)
+    was_success = self._success
     self._success = self._success_streak > rewards.SUCCESS_DWELL_STEPS
+    if self._success and not was_success:
+      self._curriculum.successes += 1
     dropped = rewards.is_dropped(state.keypoints, state.palm,
                                  cfg.floor_height, self._palm_rule_armed)
     too_long_disabled = self._disabled_streak > rewards.DISABLED_LIMIT_STEPS
@@ -431,32 +618,75 @@ class DLOGoalTask(composer.Task):
   # --- Observables (paper Table "Observation Space"). ---
 
   def _build_task_observables(self):
+    """The paper's observables less the ablated ones. Keypoint-dependent
+    observables show `observed_keypoints` only; the reward, the success test
+    and the goal observables always use every keypoint and the true state.
+    Gaussian noise (`randomization.OBSERVATION_NOISE_SIGMA`) corrupts the
+    four observables the paper's noise table names, scaled by the episode's
+    `noise_fraction`; observables derived from keypoints are computed from
+    the true state."""
+    observed = (self._observed_keypoints
+                if len(self._observed_keypoints) < self._dlo.num_segments
+                else slice(None))
+
     def state():
       return self._step_state
 
-    hand_qpos = lambda physics: physics.data.qpos[self._hand_qpos_ids]
-    hand_qvel = lambda physics: physics.data.qvel[self._hand_dof_ids]
-    kp = lambda physics: state().keypoints.ravel()
-    tips = lambda physics: state().fingertips.ravel()
-    palm = lambda physics: state().palm.copy()
-    goal = lambda physics: self._goal.copy()
-    to_palm = lambda physics: (state().palm - state().keypoints).ravel()
-    palm_dist = lambda physics: np.linalg.norm(
-        state().palm - state().keypoints, axis=-1)
-    tip_dist = lambda physics: np.linalg.norm(
-        state().keypoints[:, None] - state().fingertips[None], axis=-1).ravel()
-    x = lambda: state().keypoints[self._config.controlled_keypoint]
-    goal_dist = lambda physics: np.array([state().distance])
-    goal_vec = lambda physics: self._goal - x()
-    prev = lambda physics: self._previous_target.copy()
-    callables = (hand_qpos, hand_qvel, kp, tips, palm, goal, to_palm,
-                 palm_dist, tip_dist, goal_dist, goal_vec, prev)
+    def keypoints():
+      return state().keypoints[observed]
+
+    def to_palm():
+      return state().palm - keypoints()
+
+    def controlled_keypoint():
+      return state().keypoints[self._config.controlled_keypoint]
+
+    callables = {
+        'hand_joint_positions':
+            lambda physics: physics.data.qpos[self._hand_qpos_ids],
+        'hand_joint_velocities':
+            lambda physics: physics.data.qvel[self._hand_dof_ids],
+        'dlo_keypoint_positions': lambda physics: keypoints().ravel(),
+        'fingertip_positions': lambda physics: state().fingertips.ravel(),
+        'palm_position': lambda physics: state().palm.copy(),
+        'goal_position': lambda physics: self._goal.copy(),
+        'dlo_to_palm_vectors': lambda physics: to_palm().ravel(),
+        'dlo_to_palm_distances':
+            lambda physics: np.linalg.norm(to_palm(), axis=-1),
+        'dlo_to_fingertip_distances': lambda physics: np.linalg.norm(
+            keypoints()[:, None] - state().fingertips[None], axis=-1).ravel(),
+        'keypoint_to_goal_distance':
+            lambda physics: np.array([state().distance]),
+        'keypoint_to_goal_vector':
+            lambda physics: self._goal - controlled_keypoint(),
+        'previous_action': lambda physics: self._previous_target.copy(),
+    }
+    removed = {name for ablation in self._observation_ablations
+               for name in _REMOVED_OBSERVATIONS[ablation]}
+    noise_scale = lambda: self._noise_fraction
     observables = {}
-    for name, fn in zip(OBSERVATION_NAMES, callables):
-      obs = observable.Generic(fn)
+    for name in OBSERVATION_NAMES:
+      if name in removed:
+        continue
+      sigma = randomization.OBSERVATION_NOISE_SIGMA.get(name)
+      corruptor = (None if sigma is None
+                   else randomization.GaussianNoise(sigma, noise_scale))
+      obs = observable.Generic(callables[name], corruptor=corruptor)
       obs.enabled = True
       observables[name] = obs
     return observables
+
+
+def _check_names(argument, names, valid):
+  """The ablation names in `valid`'s order, or a ValueError."""
+  if isinstance(names, str):
+    names = (names,)
+  names = tuple(names)
+  unknown = [name for name in names if name not in valid]
+  if unknown:
+    raise ValueError(f'Unknown {argument} {unknown}; valid names are '
+                     f'{list(valid)} (any combination).')
+  return tuple(name for name in valid if name in names)
 
 
 def mjcf_attachment_frame(entity):

@@ -4,6 +4,10 @@ A weight hangs over a fixed pulley on a string tied to P_0's tip, on the
 hand's right-hand side; the DLO starts across the hand as in grabbing. The
 hand pulls X = P_4 into the palm, lifting the weight.
 
+The weight follows the paper's curriculum (`randomization.weight_mass`: 0.01
+kg, +0.01 kg per success, up to 0.4 kg) unless `weight_mass` fixes it; with
+`randomize=False` and no `weight_mass` it is 0.4 kg.
+
 The string is a spatial tendon tip -> pulley -> weight with an upper length
 limit: slack when shorter, inextensible (a one-sided constraint) when taut.
 """
@@ -12,6 +16,7 @@ import numpy as np
 
 from dexdlo_suite import dlo as dlo_module
 from dexdlo_suite import props
+from dexdlo_suite import randomization
 from dexdlo_suite.hands import shadow_hand
 from dexdlo_suite.tasks import base
 from dexdlo_suite.tasks import grab
@@ -32,13 +37,17 @@ STRING_SOLREF = (0.004, 1.0)
 class Pull(grab.Grab):
   """Grabbing with a weight on P_0 over a pulley; G is the palm."""
 
-  def __init__(self, config, weight_mass=props.MAX_WEIGHT_MASS, **kwargs):
-    self._initial_weight_mass = weight_mass
+  def __init__(self, config, weight_mass=None, **kwargs):
+    """`weight_mass`: a fixed mass (kg, in (0, 0.4]), or None for the
+    curriculum's; other kwargs as `base.DLOGoalTask`."""
+    self._fixed_weight_mass = weight_mass
     super().__init__(config, **kwargs)
 
   def _build_props(self):
     self._pulley = props.Pulley()
-    self._weight = props.Weight(mass=self._initial_weight_mass)
+    self._weight = props.Weight(
+        mass=(props.MAX_WEIGHT_MASS if self._fixed_weight_mass is None
+              else self._fixed_weight_mass))
     self._arena.attach(self._pulley)
     self._arena.attach(self._weight)
     self._string = self._arena.mjcf_model.tendon.add(
@@ -63,8 +72,17 @@ class Pull(grab.Grab):
   def weight_mass(self, physics):
     return self._weight.mass(physics)
 
+  def episode_weight_mass(self):
+    """The weight's mass (kg) for an episode starting now."""
+    if self._fixed_weight_mass is not None:
+      return self._fixed_weight_mass
+    if self.randomize:
+      return randomization.weight_mass(self.successes)
+    return props.MAX_WEIGHT_MASS
+
   def _initialize_props(self, physics, random_state):
     del random_state
+    self._weight.set_mass(physics, self.episode_weight_mass())
     tip = self.dlo_start_tip()
     pulley = tip + PULLEY_OFFSET * shadow_hand.RIGHT_SIDE_DIRECTION
     self._pulley.set_pose(physics, position=pulley)

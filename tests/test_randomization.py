@@ -1,0 +1,521 @@
+"""Domain randomization, its curriculum, the noise and the ablation switches
+(paper Sec. "Experiment Setup" and "Ablation Studies")."""
+
+import json
+
+from dm_control import composer
+import numpy as np
+import pytest
+
+from dexdlo_suite import dlo as dlo_module
+from dexdlo_suite import environment
+from dexdlo_suite import randomization as rnd
+from dexdlo_suite import suite
+from dexdlo_suite.tasks import base
+from dexdlo_suite.tasks import grab
+
+FULL_OBSERVATION_SIZE = 393
+# Paper Table "DLO parameter randomization range" and "Hand-DLO Placement",
+# written out here independently of the module under test.
+PAPER_TABLE = {
+    'radius': (0.017, 0.023), 'length': (1.35, 1.55), 'mass': (0.225, 0.275),
+    'friction': (0.3, 0.7),
+}
+PAPER_STIFFNESS = {'soft': (0.015, 0.025), 'medium': (0.15, 0.25),
+                   'stiff': (1.5, 2.5)}
+DLO_FIELDS = ('radius', 'length', 'mass', 'friction', 'stiffness')
+
+
+def _load(task='grab_right', seed=0, **task_kwargs):
+  return suite.load('dexdlo', task, task_kwargs=task_kwargs,
+                    environment_kwargs={'random_state': seed})
+
+
+def _draws(successes, stiffness_type='medium', n=400, seed=0):
+  random_state = np.random.RandomState(seed)
+  fraction = rnd.range_fraction(successes)
+  return [rnd.PAPER_RANGES.sample_dlo(random_state, fraction, stiffness_type)
+          for _ in range(n)]
+
+
+def _obs_size(env):
+  return sum(int(np.prod(v.shape)) for v in env.observation_spec().values())
+
+
+# --- The schedule (pure). ---
+
+
+def test_range_fraction_schedule():
+  assert [rnd.range_fraction(n) for n in (0, 5, 10)] == [0.0, 0.0, 0.0]
+  assert rnd.range_fraction(55) == pytest.approx(0.5)
+  assert rnd.range_fraction(100) == 1.0
+  assert rnd.range_fraction(1000) == 1.0
+  fractions = [rnd.range_fraction(n) for n in range(10, 101)]
+  np.testing.assert_allclose(np.diff(fractions), 1 / 90)
+
+
+def test_noise_fraction_schedule():
+  assert rnd.noise_fraction(0) == rnd.noise_fraction(9) == 0.0
+  assert rnd.noise_fraction(10) == pytest.approx(0.01)
+  assert rnd.noise_fraction(60) == pytest.approx(0.01 + 0.99 * 0.5)
+  assert rnd.noise_fraction(110) == pytest.approx(1.0)
+  assert rnd.noise_fraction(500) == 1.0
+  fractions = [rnd.noise_fraction(n) for n in range(10, 111)]
+  np.testing.assert_allclose(np.diff(fractions), 0.99 / 100)
+
+
+def test_weight_schedule():
+  assert rnd.weight_mass(0) == pytest.approx(0.01)
+  assert rnd.weight_mass(1) == pytest.approx(0.02)
+  assert rnd.weight_mass(20) == pytest.approx(0.21)
+  assert rnd.weight_mass(39) == pytest.approx(0.4)
+  assert rnd.weight_mass(40) == rnd.weight_mass(1000) == 0.4
+  masses = [rnd.weight_mass(n) for n in range(60)]
+  assert all(0 < m <= 0.4 for m in masses)
+  assert np.all(np.diff(masses) >= 0)
+
+
+@pytest.mark.parametrize('bad', [-1, 2.5, '3', True, None])
+def test_invalid_success_counts_raise(bad):
+  with pytest.raises(ValueError, match='integer >= 0'):
+    rnd.range_fraction(bad)
+  with pytest.raises(ValueError, match='integer >= 0'):
+    rnd.CurriculumState(bad)
+
+
+# --- Draws (pure). ---
+
+
+@pytest.mark.parametrize('stiffness_type', sorted(PAPER_STIFFNESS))
+def test_draws_stay_inside_the_table_at_every_count(stiffness_type):
+  table = dict(PAPER_TABLE, stiffness=PAPER_STIFFNESS[stiffness_type])
+  for successes in range(0, 160, 7):
+    for draw in _draws(successes, stiffness_type, n=50, seed=successes):
+      for field in DLO_FIELDS:
+        low, high = table[field]
+        assert low - 1e-12 <= getattr(draw, field) <= high + 1e-12, (
+            successes, field)
+
+
+def test_nothing_varies_below_ten_successes():
+  centres = rnd.DLOParameters(
+      radius=0.020, length=1.45, mass=0.250, friction=0.5, stiffness=0.2)
+  for successes in range(11):
+    random_state = np.random.RandomState(0)
+    before = random_state.get_state()[1].copy()
+    fraction = rnd.range_fraction(successes)
+    assert rnd.PAPER_RANGES.sample_dlo(random_state, fraction,
+                                       'medium') == centres
+    offset = rnd.PAPER_RANGES.hand_base_offset.sample(random_state, fraction,
+                                                      size=3)
+    np.testing.assert_array_equal(offset, np.zeros(3))
+    # No random numbers are drawn: the rest of the episode is unchanged.
+    np.testing.assert_array_equal(random_state.get_state()[1], before)
+
+
+def test_spread_grows_with_the_count_and_is_full_at_100():
+  def spread(successes):
+    draws = _draws(successes, n=2000)
+    return {f: np.ptp([getattr(d, f) for d in draws]) for f in DLO_FIELDS}
+
+  table = dict(PAPER_TABLE, stiffness=PAPER_STIFFNESS['medium'])
+  spreads = [spread(n) for n in (20, 50, 80, 100, 1000)]
+  for field in DLO_FIELDS:
+    values = [s[field] for s in spreads]
+    assert values[0] < values[1] < values[2] < values[3], field
+    full = table[field][1] - table[field][0]
+    assert values[3] == pytest.approx(full, rel=0.01), field
+    assert values[4] == pytest.approx(full, rel=0.01), field
+  low, high = rnd.PAPER_RANGES.radius.bounds(rnd.range_fraction(100))
+  assert (low, high) == pytest.approx(PAPER_TABLE['radius'])
+
+
+def test_same_seed_and_count_give_the_same_draws():
+  assert _draws(50, seed=3) == _draws(50, seed=3)
+  assert _draws(50, seed=3) != _draws(50, seed=4)
+  assert _draws(50, seed=3) != _draws(70, seed=3)
+
+
+def test_gaussian_noise_follows_its_scale():
+  scale = [0.0]
+  noise = rnd.GaussianNoise(0.02, lambda: scale[0])
+  value = np.zeros(20000)
+  random_state = np.random.RandomState(0)
+  before = random_state.get_state()[1].copy()
+  assert noise(value, random_state=random_state) is value
+  np.testing.assert_array_equal(random_state.get_state()[1], before)
+  for fraction in (0.01, 0.5, 1.0):
+    scale[0] = fraction
+    noisy = noise(value, random_state=random_state)
+    assert np.std(noisy) == pytest.approx(0.02 * fraction, rel=0.03)
+  with pytest.raises(ValueError, match='sigma'):
+    rnd.GaussianNoise(-1.0, lambda: 1.0)
+
+
+def test_noise_sigmas_are_the_papers():
+  assert rnd.OBSERVATION_NOISE_SIGMA == pytest.approx({
+      'hand_joint_positions': 0.02, 'hand_joint_velocities': 0.02,
+      'dlo_keypoint_positions': 0.010, 'fingertip_positions': 0.003})
+  assert rnd.ACTION_NOISE_SIGMA == 0.1
+  assert set(rnd.OBSERVATION_NOISE_SIGMA) <= set(base.OBSERVATION_NAMES)
+
+
+@pytest.mark.parametrize('kwargs, match', [
+    (dict(radius=rnd.Range(0.002, 0.003)), 'radius .* above 0'),
+    (dict(length=rnd.Range(0.05, 0.10)), 'length .* above 0'),
+    (dict(mass=rnd.Range(0.0, 0.0)), 'mass .* above 0'),
+    (dict(friction=rnd.Range(0.1, 0.2)), 'friction .* above 0'),
+    (dict(radius=rnd.Range(0.030, 0.003)), 'too thick'),
+    (dict(stiffness={'soft': rnd.Range(0.02, 0.05)}), 'missing'),
+    (dict(stiffness={'soft': rnd.Range(0.02, 0.05),
+                     'medium': rnd.Range(0.2, 0.05),
+                     'stiff': rnd.Range(2, 0.5)}), 'soft stiffness'),
+])
+def test_ranges_outside_physical_limits_raise(kwargs, match):
+  with pytest.raises(ValueError, match=match):
+    rnd.Ranges(**kwargs)
+
+
+def test_invalid_range_and_fraction_raise():
+  with pytest.raises(ValueError, match='half-width must be >= 0'):
+    rnd.Range(0.02, -0.001)
+  with pytest.raises(ValueError, match='finite'):
+    rnd.Range(float('nan'), 0.1)
+  with pytest.raises(ValueError, match=r'in \[0, 1\]'):
+    rnd.PAPER_RANGES.radius.bounds(1.5)
+
+
+# --- The curriculum state. ---
+
+
+def test_curriculum_state_round_trips():
+  state = rnd.CurriculumState(successes=42)
+  restored = rnd.CurriculumState.from_dict(json.loads(json.dumps(
+      state.to_dict())))
+  assert restored == state and restored.successes == 42
+  assert restored.range_fraction == rnd.range_fraction(42)
+  with pytest.raises(ValueError, match="Unknown CurriculumState fields"):
+    rnd.CurriculumState.from_dict({'successes': 1, 'episodes': 3})
+
+
+def test_task_counts_its_successes_and_state_round_trips():
+
+  class XStartsAtGoal(grab.Grab):
+
+    def _sample_goal(self, physics, random_state):
+      return self.step_keypoints(physics)[self.config.controlled_keypoint]
+
+  task = XStartsAtGoal(grab.grab_config(grab.RIGHT_KEYPOINT),
+                       initial_successes=7)
+  env = environment.Environment(task, strip_singleton_obs_buffer_dim=True,
+                                recompile_mjcf_every_episode=False)
+  assert task.successes == 7 and task.curriculum_state.successes == 7
+  for episode in range(2):
+    env.reset()
+    step = None
+    for _ in range(6):
+      step = env.step(np.zeros(20))
+    assert step.last() and task.success
+    assert task.successes == 8 + episode
+  saved = task.curriculum_state.to_dict()
+  task.curriculum_state = rnd.CurriculumState(0)
+  assert task.successes == 0
+  task.curriculum_state = rnd.CurriculumState.from_dict(saved)
+  assert task.successes == 9
+  # A copy: changing it does not change the task.
+  copy = task.curriculum_state
+  copy.successes = 500
+  assert task.successes == 9
+  with pytest.raises(ValueError, match='CurriculumState'):
+    task.curriculum_state = {'successes': 3}
+
+
+def test_negative_initial_successes_raise():
+  with pytest.raises(ValueError, match='integer >= 0'):
+    grab.Grab(grab.grab_config(grab.RIGHT_KEYPOINT), initial_successes=-1)
+
+
+# --- The environment: model changes, placement, noise. ---
+
+
+def test_recompiles_only_when_the_model_changed():
+  env = _load(initial_successes=5)
+  compiled = env._physics  # pylint: disable=protected-access
+  for _ in range(3):
+    env.reset()
+    assert env._physics is compiled  # pylint: disable=protected-access
+  env.task.curriculum_state = rnd.CurriculumState(100)
+  radii = set()
+  for _ in range(3):
+    previous = env._physics  # pylint: disable=protected-access
+    env.reset()
+    assert env._physics is not previous  # pylint: disable=protected-access
+    drawn, physics, dlo = env.task.dlo_parameters, env.physics, env.task.dlo
+    radii.add(drawn.radius)
+    capsules = physics.bind(dlo.capsules)
+    np.testing.assert_allclose(capsules.size[:, 0], drawn.radius)
+    assert np.sum(physics.bind(dlo.bodies).mass) == pytest.approx(drawn.mass)
+    np.testing.assert_allclose(physics.bind(dlo.joints).stiffness,
+                               drawn.stiffness)
+    np.testing.assert_allclose(capsules.friction[:, 0], drawn.friction)
+  assert len(radii) == 3
+  # Back below 10 successes: one recompile to the centre, then none.
+  env.task.curriculum_state = rnd.CurriculumState(0)
+  previous = env._physics  # pylint: disable=protected-access
+  env.reset()
+  assert env._physics is not previous  # pylint: disable=protected-access
+  assert env.task.dlo.radius == dlo_module.RADIUS
+  settled = env._physics  # pylint: disable=protected-access
+  env.reset()
+  assert env._physics is settled  # pylint: disable=protected-access
+
+
+def test_new_length_keeps_the_placement_consistent():
+  straight = rnd.Ranges(dlo_joint_angle=rnd.Range(0.0, 0.0),
+                        hand_base_offset=rnd.Range(0.0, 0.0))
+  env = _load(initial_successes=1000, ranges=straight)
+  env.reset()
+  task = env.task
+  length = task.dlo_parameters.length
+  assert length != dlo_module.LENGTH and task.dlo.length == length
+  keypoints = task.step_keypoints(env.physics)
+  np.testing.assert_allclose(np.linalg.norm(np.diff(keypoints, axis=0), axis=1),
+                             length / dlo_module.NUM_KEYPOINTS, rtol=1e-9)
+  placed = keypoints[task.config.placement_keypoint]
+  np.testing.assert_allclose(placed, task.palm_position(env.physics)
+                             + [0, 0, base.DLO_START_HEIGHT], atol=1e-9)
+
+
+def test_placement_varies_within_its_range():
+  env = _load(initial_successes=55)  # Half the full range.
+  offsets = []
+  for _ in range(4):
+    env.reset()
+    offsets.append(env.task.hand_base_offset)
+    hand_frame = base.mjcf_attachment_frame(env.task.hand)
+    np.testing.assert_allclose(env.physics.bind(hand_frame).xpos, offsets[-1])
+    quats = env.physics.bind(env.task.dlo.joints).qpos.reshape(-1, 4)
+    angles = 2 * np.arccos(np.clip(np.abs(quats[:, 0]), 0, 1))
+    assert np.all(angles <= 0.5 * 0.02 * np.sqrt(3) + 1e-9)
+    assert np.any(angles > 0)
+  offsets = np.array(offsets)
+  assert np.all(np.abs(offsets) <= 0.5 * 0.04)
+  assert len({tuple(o) for o in offsets}) == 4
+
+
+def test_randomize_false_and_below_ten_are_the_plain_task():
+  actions = [np.full(20, 0.1 * i) for i in range(3)]
+
+  def episode(**kwargs):
+    env = _load('end_tip_control', seed=3, **kwargs)
+    steps = [env.reset()] + [env.step(a) for a in actions]
+    return env, [s.observation for s in steps]
+
+  plain_env, plain = episode(randomize=False, initial_successes=1000)
+  assert plain_env.task.dlo_parameters.length == dlo_module.LENGTH
+  assert plain_env.task.noise_fraction == 0.0
+  _, early = episode(initial_successes=9)
+  _, late = episode(initial_successes=1000)
+  for first, second in zip(plain, early):
+    for name in first:
+      np.testing.assert_array_equal(first[name], second[name])
+  assert not np.array_equal(plain[1]['dlo_keypoint_positions'],
+                            late[1]['dlo_keypoint_positions'])
+
+
+def test_same_seed_and_count_give_the_same_episode():
+  def episode(seed):
+    env = _load('bend', seed=seed, initial_successes=80)
+    steps = [env.reset()] + [env.step(np.full(20, 0.05)) for _ in range(3)]
+    return env.task.dlo_parameters, [s.observation for s in steps]
+
+  (params_a, obs_a), (params_b, obs_b) = episode(1), episode(1)
+  assert params_a == params_b
+  for first, second in zip(obs_a, obs_b):
+    for name in first:
+      np.testing.assert_array_equal(first[name], second[name])
+  assert episode(2)[0] != params_a
+
+
+def test_noise_reaches_what_the_policy_sees_only():
+  env = _load(initial_successes=1000)
+  step = env.reset()
+  task, physics = env.task, env.physics
+  assert task.noise_fraction == 1.0
+  errors = {name: [] for name in rnd.OBSERVATION_NOISE_SIGMA}
+  action = np.full(20, 0.05)
+  for _ in range(25):
+    state = task.step_state
+    truth = {
+        'hand_joint_positions': physics.data.qpos[task._hand_qpos_ids],  # pylint: disable=protected-access
+        'hand_joint_velocities': physics.data.qvel[task._hand_dof_ids],  # pylint: disable=protected-access
+        'dlo_keypoint_positions': state.keypoints.ravel(),
+        'fingertip_positions': state.fingertips.ravel(),
+    }
+    for name in errors:
+      errors[name].append(step.observation[name] - truth[name])
+    # Noise-free: the reward and success use the true state.
+    np.testing.assert_array_equal(state.keypoints,
+                                  task.step_keypoints(physics))
+    assert step.observation['keypoint_to_goal_distance'][0] == state.distance
+    np.testing.assert_array_equal(
+        step.observation['dlo_to_palm_distances'],
+        np.linalg.norm(state.palm - state.keypoints, axis=-1))
+    step = env.step(action)
+    if step.last():
+      break
+  for name, sigma in rnd.OBSERVATION_NOISE_SIGMA.items():
+    assert np.std(np.concatenate(errors[name])) == pytest.approx(sigma,
+                                                                 rel=0.25)
+  # Action noise: the executed target is the action plus N(0, 0.1^2).
+  executed = step.observation['previous_action']
+  assert 0.03 < np.std(executed - action) < 0.2
+
+
+def test_no_noise_below_ten_successes():
+  env = _load(initial_successes=9)
+  env.reset()
+  step = env.step(np.full(20, 0.05))
+  np.testing.assert_array_equal(step.observation['previous_action'],
+                                np.full(20, 0.05))
+  np.testing.assert_array_equal(
+      step.observation['dlo_keypoint_positions'],
+      env.task.step_state.keypoints.ravel())
+
+
+def test_plain_composer_environment_refuses_an_uncompiled_change():
+  task = grab.Grab(grab.grab_config(grab.RIGHT_KEYPOINT),
+                   initial_successes=100)
+  env = composer.Environment(task, recompile_mjcf_every_episode=False)
+  env.reset()  # The first reset compiles after initialize_episode_mjcf.
+  with pytest.raises(RuntimeError, match='recompile'):
+    env.reset()
+
+
+def test_pull_weight_follows_the_curriculum():
+  env = _load('pull', initial_successes=5)
+  env.reset()
+  assert env.task.weight_mass(env.physics) == pytest.approx(0.06)
+  env.task.curriculum_state = rnd.CurriculumState(300)
+  env.reset()
+  assert env.task.weight_mass(env.physics) == pytest.approx(0.4)
+  fixed = _load('pull', initial_successes=5, weight_mass=0.25)
+  fixed.reset()
+  assert fixed.task.weight_mass(fixed.physics) == pytest.approx(0.25)
+  plain = _load('pull', randomize=False)
+  plain.reset()
+  assert plain.task.weight_mass(plain.physics) == pytest.approx(0.4)
+
+
+# --- Ablations. ---
+
+
+def test_observation_ablations_change_exactly_their_observables():
+  full = _load(seed=1)
+  full_step = full.reset()
+  full_sizes = {k: int(np.prod(v.shape))
+                for k, v in full.observation_spec().items()}
+  assert _obs_size(full) == FULL_OBSERVATION_SIZE
+  expected_fewer = {('no_palm',): 103, ('no_joint_velocities',): 24,
+                    ('nine_keypoints',): 192}
+  for ablations, fewer in expected_fewer.items():
+    env = _load(seed=1, observation_ablations=ablations)
+    assert _obs_size(env) == FULL_OBSERVATION_SIZE - fewer, ablations
+    step = env.reset()
+    assert tuple(step.observation) == env.task.observation_names
+    for name, value in step.observation.items():
+      if ablations == ('nine_keypoints',) and name in (
+          'dlo_keypoint_positions', 'dlo_to_palm_vectors',
+          'dlo_to_palm_distances', 'dlo_to_fingertip_distances'):
+        continue
+      np.testing.assert_array_equal(value, full_step.observation[name])
+  nine = _load(seed=1, observation_ablations='nine_keypoints')
+  step = nine.reset()
+  assert nine.task.observed_keypoints == (0, 3, 6, 9, 12, 15, 18, 21, 24)
+  index = list(nine.task.observed_keypoints)
+  np.testing.assert_array_equal(
+      step.observation['dlo_keypoint_positions'].reshape(-1, 3),
+      full_step.observation['dlo_keypoint_positions'].reshape(-1, 3)[index])
+  np.testing.assert_array_equal(
+      step.observation['dlo_to_fingertip_distances'].reshape(9, 5),
+      full_step.observation['dlo_to_fingertip_distances'].reshape(25, 5)[
+          index])
+  np.testing.assert_array_equal(
+      step.observation['dlo_to_palm_distances'],
+      full_step.observation['dlo_to_palm_distances'][index])
+  # The reward still uses every keypoint (X = P_2 is not observed).
+  assert 2 not in index and len(nine.task.step_state.keypoints) == 25
+  everything = _load(observation_ablations=base.OBSERVATION_ABLATIONS)
+  names = set(everything.observation_spec())
+  assert names == set(base.OBSERVATION_NAMES) - {
+      'palm_position', 'dlo_to_palm_vectors', 'dlo_to_palm_distances',
+      'hand_joint_velocities'}
+  assert _obs_size(everything) == (
+      FULL_OBSERVATION_SIZE - 103 - 24 - 16 * (3 + 5)) == sum(
+          full_sizes[n] for n in names) - 16 * (3 + 5)
+
+
+def _step_on(task, physics, previous, state):
+  """Runs the task's reward and failure logic on constructed states."""
+  task._step_state = previous  # pylint: disable=protected-access
+  task._measure = lambda physics: state  # pylint: disable=protected-access
+  task.after_step(physics, np.random.RandomState(0))
+  return task.reward_terms
+
+
+@pytest.mark.parametrize('ablations, gated, disabled', [
+    ((), True, True),
+    (('no_controlled_gating',), False, True),
+    (('no_disabled',), True, False),
+    (('no_controlled_gating', 'no_disabled'), False, False),
+])
+def test_reward_ablations_on_a_constructed_state(ablations, gated, disabled):
+  task = grab.Grab(grab.grab_config(grab.RIGHT_KEYPOINT),
+                   reward_ablations=ablations)
+  env = environment.Environment(task, recompile_mjcf_every_episode=False)
+  env.reset()
+  assert task.reward_ablations == tuple(ablations)
+  real = task.step_state
+
+  def state(distance, controlled, is_disabled):
+    return base.StepState(keypoints=real.keypoints, fingertips=real.fingertips,
+                          palm=real.palm, distance=distance,
+                          controlled=controlled, disabled=is_disabled)
+
+  # X moves 0.1 m closer to G without being controlled, in the disabled
+  # state.
+  terms = _step_on(task, env.physics, state(0.5, False, True),
+                   state(0.4, False, True))
+  assert terms['reach'] == pytest.approx(0.0 if gated else 10.0)
+  assert terms['disabled'] == (-1.0 if disabled else 0.0)
+  # Moving away is always paid.
+  terms = _step_on(task, env.physics, state(0.4, False, True),
+                   state(0.5, False, True))
+  assert terms['reach'] == pytest.approx(-10.0)
+  # Disabled for more than 50 steps fails only with r_disabled's condition.
+  for _ in range(50):
+    _step_on(task, env.physics, state(0.5, True, True),
+             state(0.5, True, True))
+  assert task.failure == disabled
+
+
+def test_unknown_ablation_names_raise():
+  with pytest.raises(ValueError, match='no_controlled_gating'):
+    _load(reward_ablations=('no_reach',))
+  with pytest.raises(ValueError, match='nine_keypoints'):
+    _load(observation_ablations=('no_palm', 'keypoints_3'))
+  with pytest.raises(ValueError, match='randomization.Ranges'):
+    _load(ranges={'radius': (0.02, 0.003)})
+
+
+@pytest.mark.parametrize('task', suite.TASK_NAMES)
+def test_every_task_takes_the_curriculum_and_ablation_kwargs(task):
+  env = _load(task, initial_successes=60, reward_ablations=('no_disabled',),
+              observation_ablations=('no_joint_velocities',))
+  env.reset()
+  assert env.task.successes == 60 and env.task.range_fraction == pytest.approx(
+      50 / 90)
+  assert env.task.reward_ablations == ('no_disabled',)
+  assert _obs_size(env) == FULL_OBSERVATION_SIZE - 24
+  assert env.step(np.zeros(20)).observation.keys() == set(
+      env.task.observation_names)
