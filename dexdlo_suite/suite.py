@@ -5,9 +5,12 @@
                    environment_kwargs={"random_state": 0})
 """
 
-from dm_control import composer
+# dm_control.utils.containers uses collections.abc without importing it.
+import collections.abc  # pylint: disable=unused-import
+
 from dm_control.utils import containers
 
+from dexdlo_suite import environment as _environment
 from dexdlo_suite.tasks import bend as _bend
 from dexdlo_suite.tasks import end_tip_control as _end_tip_control
 from dexdlo_suite.tasks import grab as _grab
@@ -51,7 +54,9 @@ ALL_TASKS = tuple((DOMAIN, name) for name in TASK_NAMES)
 # composer.Environment defaults we change, and why:
 # - strip_singleton_obs_buffer_dim: observations of shape (k,), not (1, k).
 # - recompile_mjcf_every_episode: the model is the same every episode unless
-#   the task says otherwise; a recompile costs a fraction of a second.
+#   the task says otherwise (`environment.Environment` asks it: the
+#   curriculum changes the DLO's length, radius and mass); a recompile costs
+#   ~0.05 s.
 # - time_limit: the task ends the episode after its integer number of
 #   control steps (discount 1); a float time limit can be off by one step.
 _ENVIRONMENT_DEFAULTS = dict(
@@ -61,7 +66,8 @@ _ENVIRONMENT_DEFAULTS = dict(
 
 
 def load(domain, task, task_kwargs=None, environment_kwargs=None):
-  """Builds a DexDLO task and returns its `composer.Environment`.
+  """Builds a DexDLO task and returns its `environment.Environment`: a
+  `composer.Environment` that recompiles when the task changed the model.
 
   Args:
     domain: must be "dexdlo".
@@ -82,4 +88,4 @@ def load(domain, task, task_kwargs=None, environment_kwargs=None):
   task_instance = _REGISTRY[task](**(task_kwargs or {}))
   kwargs = dict(_ENVIRONMENT_DEFAULTS)
   kwargs.update(environment_kwargs or {})
-  return composer.Environment(task_instance, **kwargs)
+  return _environment.Environment(task_instance, **kwargs)
