@@ -153,6 +153,16 @@ def test_different_seeds_draw_different_goals(task):
   assert not np.allclose(goals[0], goals[1])
 
 
+@pytest.mark.parametrize('task', TASKS)
+def test_different_seeds_differ_once_the_curriculum_randomizes(task):
+  initial = []
+  for seed in (1, 2):
+    env = _load(task, seed=seed, initial_successes=100)
+    initial.append(env.reset().observation)
+  assert not np.allclose(initial[0]['dlo_keypoint_positions'],
+                         initial[1]['dlo_keypoint_positions'])
+
+
 def test_same_environment_draws_a_new_goal_each_episode():
   env = _load('end_tip_control', seed=1)
   first = env.reset().observation['goal_position']
