@@ -59,7 +59,11 @@ ALL_TASKS = tuple((DOMAIN, name) for name in TASK_NAMES)
 #   ~0.05 s.
 # - time_limit: the task ends the episode after its integer number of
 #   control steps (discount 1); a float time limit can be off by one step.
+# - raise_exception_on_physics_error: a blow-up ends the episode as a
+#   failure (task.failure_reason == 'physics_divergence') instead of raising
+#   in the middle of a training run.
 _ENVIRONMENT_DEFAULTS = dict(
+    raise_exception_on_physics_error=False,
     strip_singleton_obs_buffer_dim=True,
     recompile_mjcf_every_episode=False,
 )

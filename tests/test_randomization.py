@@ -478,7 +478,8 @@ def test_reward_ablations_on_a_constructed_state(ablations, gated, disabled):
   real = task.step_state
 
   def state(distance, controlled, is_disabled):
-    return base.StepState(keypoints=real.keypoints, fingertips=real.fingertips,
+    return base.StepState(hand_qpos=real.hand_qpos, hand_qvel=real.hand_qvel,
+                          keypoints=real.keypoints, fingertips=real.fingertips,
                           palm=real.palm, distance=distance,
                           controlled=controlled, disabled=is_disabled)
 

@@ -28,12 +28,14 @@ recompile; the rest (stiffness, friction, placement) is set at run time.
 """
 
 import dataclasses
+import logging
 from typing import Optional
 
 from dm_control import composer
 from dm_control import mjcf
 from dm_control.composer.observation import observable
 from dm_env import specs
+import mujoco
 import numpy as np
 
 from dexdlo_suite import arena as arena_module
@@ -49,6 +51,15 @@ PHYSICS_TIMESTEP = 0.002  # s: 500 Hz hand controller (paper Fig. "Policy traini
 CONTROL_TIMESTEP = 0.01  # s: 100 Hz policy (same figure).
 EPISODE_STEPS = 1500  # control steps (paper Sec. "Experiment Setup").
 MAX_TARGET_CHANGE = 0.4  # rad per control step (paper "Action Space").
+# Ours: a joint speed (rad/s) or body speed (m/s) above this is a blow-up,
+# two orders of magnitude above anything the hand or the DLO does.
+MAX_STATE_SPEED = 1e3
+_DIVERGENCE_WARNINGS_NAMES = ('mjWARN_BADQACC', 'mjWARN_BADQVEL',
+                              'mjWARN_BADQPOS', 'mjWARN_CONTACTFULL',
+                              'mjWARN_CNSTRFULL')
+_DIVERGENCE_WARNINGS = np.array([int(getattr(mujoco.mjtWarning, name))
+                                 for name in _DIVERGENCE_WARNINGS_NAMES])
+_DIVERGENCE_LOGGED = False
 DLO_START_HEIGHT = 0.10  # m above the palm (paper "Hand-DLO placement").
 
 # Observation names, in the order of the paper's Table "Observation Space".
@@ -102,6 +113,8 @@ class TaskConfig:
 @dataclasses.dataclass
 class StepState:
   """What the last control step measured; read by observables and reward."""
+  hand_qpos: np.ndarray
+  hand_qvel: np.ndarray
   keypoints: np.ndarray
   fingertips: np.ndarray
   palm: np.ndarray
@@ -145,7 +158,10 @@ class DLOGoalTask(composer.Task):
     self._disabled_terms = 'no_disabled' not in reward_ablations
     self._reward_ablations = reward_ablations
     self._randomize = bool(randomize)
-    self._curriculum = randomization.CurriculumState(initial_successes)
+    try:
+      self._curriculum = randomization.CurriculumState(initial_successes)
+    except ValueError as error:
+      raise ValueError(f'initial_successes: {error}') from None
     self._ranges = randomization.PAPER_RANGES if ranges is None else ranges
     if not isinstance(self._ranges, randomization.Ranges):
       raise ValueError(f'ranges must be a randomization.Ranges, got '
@@ -441,6 +457,10 @@ class DLOGoalTask(composer.Task):
     self._palm_rule_armed = False
     self._success = False
     self._failure = False
+    self._failure_reason = None
+    self._divergence_cause = None
+    self._warning_counts = physics.data.warning.number[
+        _DIVERGENCE_WARNINGS].copy()
     self._reward = 0.0
     self._reward_terms = {}
     self._step_state = self._measure(physics)
@@ -487,6 +507,8 @@ class DLOGoalTask(composer.Task):
 
   def before_step(self, physics, action, random_state):
     target = self._validated_target(action)
+    self._warning_counts = physics.data.warning.number[
+        _DIVERGENCE_WARNINGS].copy()
     action_noise = randomization.ACTION_NOISE_SIGMA * self._noise_fraction
     if action_noise > 0:
       target = target + random_state.normal(0.0, action_noise,
@@ -524,9 +546,13 @@ class DLOGoalTask(composer.Task):
   def after_step(self, physics, random_state):
     del random_state
     previous = self._step_state
+    self._step_count += 1
+    divergence = self._divergence(physics)
+    if divergence:
+      self._end_diverged_episode(divergence)
+      return
     state = self._measure(physics)
     self._step_state = state
-    self._step_count += 1
     self._update_palm_rule(physics)
     cfg = self._config
     self._success_streak = (self._success_streak + 1
@@ -541,6 +567,8 @@ class DLOGoalTask(composer.Task):
                                  cfg.floor_height, self._palm_rule_armed)
     too_long_disabled = self._disabled_streak > rewards.DISABLED_LIMIT_STEPS
     self._failure = (not self._success) and (dropped or too_long_disabled)
+    if self._failure:
+      self._failure_reason = 'dropped' if dropped else 'disabled_too_long'
     terms = {
         'reach': rewards.reach_reward(previous.distance, state.distance,
                                       state.controlled, self._reach_gating),
@@ -552,6 +580,45 @@ class DLOGoalTask(composer.Task):
     self._reward_terms = terms
     self._reward = float(sum(terms.values()))
     self._dropped = dropped
+
+  def _divergence(self, physics):
+    """Why the physics of this step cannot be trusted, or None.
+
+    MuJoCo answers a bad acceleration, velocity or position by resetting the
+    state (and raising a warning); a full contact or constraint buffer
+    drops contacts. Any of those warnings during the step, or a non-finite
+    or huge state, ends the episode.
+    """
+    counts = physics.data.warning.number[_DIVERGENCE_WARNINGS]
+    new = np.flatnonzero(counts > self._warning_counts)
+    if new.size:
+      return 'MuJoCo warning ' + ', '.join(
+          _DIVERGENCE_WARNINGS_NAMES[i] for i in new)
+    qpos, qvel = physics.data.qpos, physics.data.qvel
+    if not (np.all(np.isfinite(qpos)) and np.all(np.isfinite(qvel))):
+      return 'non-finite state'
+    if np.max(np.abs(qvel), initial=0.0) > MAX_STATE_SPEED:
+      return f'speed above {MAX_STATE_SPEED:g}'
+    return None
+
+  def _end_diverged_episode(self, cause):
+    """Ends the episode as a failure without trusting the state: the
+    observation repeats the last healthy step, the reward is 0 (as composer
+    gives when it catches a PhysicsError), the discount 0."""
+    global _DIVERGENCE_LOGGED
+    if not _DIVERGENCE_LOGGED:
+      logging.warning('Physics diverged (%s): the episode ends as a failure '
+                      "(failure_reason 'physics_divergence'); the next reset "
+                      'starts a healthy episode. Logged once per process.',
+                      cause)
+      _DIVERGENCE_LOGGED = True
+    self._success = False
+    self._failure = True
+    self._failure_reason = 'physics_divergence'
+    self._divergence_cause = cause
+    self._reward_terms = {'reach': 0.0, 'disabled': 0.0, 'success': 0.0,
+                          'failure': 0.0}
+    self._reward = 0.0
 
   def _update_palm_rule(self, physics):
     """Arms the palm-distance drop rule the first time the DLO touches the
@@ -575,6 +642,8 @@ class DLOGoalTask(composer.Task):
         keypoints, site_xpos[self._thumb_tip_id], site_xpos[self._wrist_id],
         site_xpos[self._base_id])
     return StepState(
+        hand_qpos=physics.data.qpos[self._hand_qpos_ids],
+        hand_qvel=physics.data.qvel[self._hand_dof_ids],
         keypoints=keypoints,
         fingertips=site_xpos[self._fingertip_ids],
         palm=palm,
@@ -605,6 +674,17 @@ class DLOGoalTask(composer.Task):
   @property
   def failure(self):
     return self._failure
+
+  @property
+  def failure_reason(self):
+    """Why the episode failed: 'dropped', 'disabled_too_long',
+    'physics_divergence', or None."""
+    return self._failure_reason
+
+  @property
+  def divergence_cause(self):
+    """For a 'physics_divergence' failure, what was detected."""
+    return self._divergence_cause
 
   @property
   def step_count(self):
@@ -642,10 +722,8 @@ class DLOGoalTask(composer.Task):
       return state().keypoints[self._config.controlled_keypoint]
 
     callables = {
-        'hand_joint_positions':
-            lambda physics: physics.data.qpos[self._hand_qpos_ids],
-        'hand_joint_velocities':
-            lambda physics: physics.data.qvel[self._hand_dof_ids],
+        'hand_joint_positions': lambda physics: state().hand_qpos.copy(),
+        'hand_joint_velocities': lambda physics: state().hand_qvel.copy(),
         'dlo_keypoint_positions': lambda physics: keypoints().ravel(),
         'fingertip_positions': lambda physics: state().fingertips.ravel(),
         'palm_position': lambda physics: state().palm.copy(),

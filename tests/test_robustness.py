@@ -1,0 +1,186 @@
+"""Physics blow-ups, fuzzed inputs and long stepping (the `long` ones run
+with `make test-long`)."""
+
+import json
+import resource
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from dexdlo_suite import suite
+from dexdlo_suite.tasks import base
+
+TASKS = suite.TASK_NAMES
+
+
+def _load(task, seed=0, **task_kwargs):
+  return suite.load('dexdlo', task, task_kwargs=task_kwargs,
+                    environment_kwargs={'random_state': seed})
+
+
+def _all_finite(step):
+  return (all(np.all(np.isfinite(v)) for v in step.observation.values())
+          and (step.reward is None or np.isfinite(step.reward)))
+
+
+class TestPhysicsDivergence:
+
+  @pytest.mark.parametrize('corrupt', ['nan_position', 'huge_velocity'])
+  def test_blow_up_ends_the_episode_cleanly_and_reset_heals(self, corrupt):
+    env = _load('grab_right')
+    env.reset()
+    for _ in range(3):
+      env.step(np.zeros(20))
+    joint = env.task.dlo.joints[5]
+    if corrupt == 'nan_position':
+      env.physics.bind(joint).qpos = np.nan
+    else:
+      env.physics.bind(joint).qvel = 1e9
+    step = env.step(np.zeros(20))
+    assert step.last() and step.discount == 0.0
+    assert step.reward == 0.0
+    assert _all_finite(step)
+    assert env.task.failure and env.task.failure_reason == 'physics_divergence'
+    assert env.task.divergence_cause
+    first = env.reset()
+    assert _all_finite(first) and env.task.failure_reason is None
+    for _ in range(20):
+      step = env.step(np.zeros(20))
+      assert _all_finite(step) and not step.last()
+
+  def test_other_failures_say_why(self):
+    env = _load('grab_right')
+    env.reset()
+    joint = base.mjcf.get_frame_freejoint(env.task.dlo.mjcf_model)
+    qpos = env.physics.bind(joint).qpos.copy()
+    qpos[0] = 0.1  # Across the forearm: disabled.
+    for _ in range(60):
+      env.physics.bind(joint).qpos = qpos
+      env.physics.bind(joint).qvel = 0
+      if env.step(np.zeros(20)).last():
+        break
+    assert env.task.failure_reason == 'disabled_too_long'
+
+
+class TestFuzz:
+
+  BAD_ACTIONS = [
+      np.full(20, np.nan), np.full(20, np.inf), np.full(20, -np.inf),
+      np.zeros(21), np.zeros(0), np.zeros((20, 1)), 'twenty', None,
+      [object()] * 20,
+  ]
+
+  @pytest.mark.parametrize('index', range(len(BAD_ACTIONS)))
+  def test_bad_action_is_refused_and_the_env_stays_usable(self, index):
+    env = _load('pull')
+    env.reset()
+    with pytest.raises(base.InvalidActionError, match='action'):
+      env.step(self.BAD_ACTIONS[index])
+    for _ in range(3):
+      assert _all_finite(env.step(np.zeros(20)))
+
+  @pytest.mark.parametrize('action', [np.full(20, 1e30), np.full(20, -1e30),
+                                      np.zeros(20, np.float32),
+                                      np.zeros(20, np.int64),
+                                      [0.0] * 20])
+  def test_huge_or_other_dtype_actions_are_clipped_not_refused(self, action):
+    env = _load('grab_left')
+    env.reset()
+    spec = env.action_spec()
+    step = env.step(action)
+    ctrl = env.physics.bind(env.task.hand.actuators).ctrl
+    assert np.all(ctrl >= spec.minimum) and np.all(ctrl <= spec.maximum)
+    assert _all_finite(step)
+
+  @pytest.mark.parametrize('kwargs, message', [
+      ({'initial_successes': -1}, 'initial_successes'),
+      ({'initial_successes': 'many'}, 'initial_successes'),
+      ({'reward_ablations': ('no_reward',)}, 'no_controlled_gating'),
+      ({'observation_ablations': ('no_eyes',)}, 'nine_keypoints'),
+      ({'weight_mass': -0.1}, 'weight'),
+      ({'weight_mass': 1.0}, '0.4'),
+  ])
+  def test_bad_task_kwargs_raise_clear_errors(self, kwargs, message):
+    with pytest.raises((ValueError, TypeError), match=message):
+      _load('pull', **kwargs)
+
+  def test_unknown_task_kwarg_names_it(self):
+    with pytest.raises(TypeError, match='gravity'):
+      _load('bend', gravity=3)
+
+  def test_unknown_names_list_the_valid_ones(self):
+    with pytest.raises(ValueError, match='end_tip_control'):
+      suite.load('dexdlo', 'end_tip')
+
+
+def _soak(task, episodes, max_steps):
+  """Steps `episodes` episodes with random, extreme (bounds, flipping every
+  step) and zero actions; returns (episode ends, max RSS growth in KiB)."""
+  env = suite.load('dexdlo', task, task_kwargs={'initial_successes': 100},
+                   environment_kwargs={'random_state': 0})
+  spec = env.action_spec()
+  rng = np.random.default_rng(0)
+  policies = {
+      'random': lambda t: rng.uniform(spec.minimum, spec.maximum),
+      'extreme': lambda t: spec.maximum if t % 2 else spec.minimum,
+      'zero': lambda t: np.zeros(20),
+  }
+  ends, rss = [], []
+  for episode in range(episodes):
+    policy = list(policies.values())[episode % 3]
+    step = env.reset()
+    assert _all_finite(step)
+    for t in range(max_steps):
+      step = env.step(policy(t))
+      assert _all_finite(step), (task, episode, t)
+      if step.last():
+        break
+    ends.append('last' if step.last() else 'cut')
+    rss.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+  return ends, rss
+
+
+@pytest.mark.parametrize('task', TASKS)
+def test_short_soak(task):
+  ends, _ = _soak(task, episodes=3, max_steps=150)
+  assert len(ends) == 3
+
+
+@pytest.mark.long
+@pytest.mark.parametrize('task', TASKS)
+def test_long_soak_every_episode_ends_and_memory_is_flat(task):
+  ends, rss = _soak(task, episodes=30, max_steps=100000)
+  assert ends == ['last'] * 30
+  # Every episode recompiles (initial_successes=100 randomizes the DLO):
+  # memory after the first 10 episodes must not keep growing.
+  assert rss[-1] - rss[9] < 50 * 1024, rss  # KiB
+
+
+_FRESH_PROCESS = r'''
+import json, sys
+import numpy as np
+from dexdlo_suite import suite
+env = suite.load('dexdlo', sys.argv[1], task_kwargs={'initial_successes': 50},
+                 environment_kwargs={'random_state': 11})
+rng = np.random.default_rng(2)
+spec = env.action_spec()
+obs = [env.reset().observation['dlo_keypoint_positions'].tolist()]
+for _ in range(30):
+  obs.append(env.step(rng.uniform(spec.minimum, spec.maximum))
+             .observation['dlo_keypoint_positions'].tolist())
+print(json.dumps(obs))
+'''
+
+
+@pytest.mark.parametrize('task', ['grab_right', 'bend'])
+def test_same_seed_same_episode_in_a_fresh_process(task):
+  runs = [json.loads(subprocess.run(
+      [sys.executable, '-c', _FRESH_PROCESS, task], capture_output=True,
+      text=True, check=True, timeout=300).stdout) for _ in range(2)]
+  assert runs[0] == runs[1]
+  env = suite.load('dexdlo', task, task_kwargs={'initial_successes': 50},
+                   environment_kwargs={'random_state': 11})
+  assert np.array_equal(env.reset().observation['dlo_keypoint_positions'],
+                        np.array(runs[0][0]))
