@@ -40,6 +40,7 @@ setuptools.setup(
         'render': [
             'imageio>=2.34',
             'imageio-ffmpeg>=0.5',
+            'pillow>=10.1',  # ImageFont.load_default(size=...)
         ],
         'test': [
             'pytest>=8',

@@ -13,10 +13,12 @@
     <global offwidth="1280" offheight="1280"/>
     <quality shadowsize="2048"/>
     <map znear="0.01"/>
-    <headlight diffuse="0.5 0.5 0.5" ambient="0.35 0.35 0.35" specular="0 0 0"/>
+    <headlight diffuse="0.6 0.6 0.6" ambient="0.4 0.4 0.4" specular="0 0 0"/>
   </visual>
 
   <asset>
+    <texture name="skybox" type="skybox" builtin="gradient" rgb1="0.45 0.55 0.65"
+             rgb2="0.08 0.1 0.12" width="256" height="1536"/>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.25 0.3 0.35"
              rgb2="0.18 0.22 0.26" width="256" height="256" mark="edge" markrgb="0.4 0.45 0.5"/>
     <material name="grid" texture="grid" texrepeat="8 8" texuniform="true" reflectance="0"/>
@@ -27,9 +29,13 @@
     <light name="fill" pos="0.3 0.8 1.2" dir="0 -0.5 -1" directional="true" castshadow="false"
            diffuse="0.3 0.3 0.3"/>
     <geom name="floor" type="plane" size="3 3 0.1" material="grid"/>
-    <!-- Named cameras for rendering: fingers point +x, thumb side is -y. -->
-    <camera name="front" pos="1.25 0 0.45" xyaxes="0 1 0 -0.35 0 0.94" fovy="60"/>
-    <camera name="top" pos="0.3 0 1.6" xyaxes="0 1 0 -1 0 0" fovy="55"/>
-    <camera name="side" pos="0.3 -1.3 0.35" xyaxes="1 0 0 0 0.26 0.97" fovy="60"/>
+    <!-- Named cameras for rendering: fingers point +x, thumb side is -y.
+         front: from the fingertips, 45 deg down, on the thumb side's half of
+         the scene (the pulley and the bend and end-tip goals lie there);
+         top: straight down; side: from the thumb side, 25 deg down, for
+         heights (the pull weight, the hanging DLO of bend). -->
+    <camera name="front" pos="1.12 -0.22 0.85" xyaxes="0 1 0 -0.707 0 0.707" fovy="55"/>
+    <camera name="top" pos="0.22 -0.2 1.75" xyaxes="0 1 0 -1 0 0" fovy="45"/>
+    <camera name="side" pos="0.3 -1.75 0.5" xyaxes="1 0 0 0 0.421 0.907" fovy="45"/>
   </worldbody>
 </mujoco>

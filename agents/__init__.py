@@ -1,0 +1,1 @@
+"""Command-line programs of dexdlo_suite: training, evaluation, rendering."""

@@ -1,0 +1,319 @@
+"""Offscreen rendering: MP4 videos, PNG snapshots, goal marker, highlight,
+overlay, backend selection and its error message.
+
+Tests that draw pixels are skipped, with the reason, only where the backend
+in MUJOCO_GL (egl when unset, see conftest.py) cannot make a GL context.
+"""
+
+import os
+import subprocess
+import sys
+
+import imageio_ffmpeg
+import numpy as np
+from PIL import Image
+import pytest
+
+from dexdlo_suite import rendering
+
+_REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+_BACKEND = os.environ.get('MUJOCO_GL', 'egl')
+_GL_WORKS, _GL_WHY = rendering.probe_backend(_BACKEND)
+try:
+  # dm_control loads the GL library of MUJOCO_GL when first imported, so
+  # without GL even the import can fail.
+  from dexdlo_suite import suite  # pylint: disable=g-import-not-at-top
+  TASK_NAMES = suite.TASK_NAMES
+except Exception as error:  # pylint: disable=broad-except
+  _GL_WORKS, _GL_WHY = False, f'{_GL_WHY} {type(error).__name__}: {error}'
+  TASK_NAMES = ('grab_right',)  # Only to name the skipped tests.
+needs_gl = pytest.mark.skipif(
+    not _GL_WORKS,
+    reason=f'no OpenGL context with MUJOCO_GL={_BACKEND} ({_GL_WHY}); '
+    f'install {rendering.DEBIAN_PACKAGES["egl"]} (EGL) or '
+    f'{rendering.DEBIAN_PACKAGES["osmesa"]} (MUJOCO_GL=osmesa)')
+if not _GL_WORKS:
+  print(f'test_render: skipping pixel tests: {needs_gl.kwargs["reason"]}',
+        file=sys.stderr)
+
+SMALL = 96  # pixels: most tests render tiny frames to stay fast.
+MAGENTA_RGB = np.array(rendering.HIGHLIGHT_RGBA[:3]) * 255
+
+
+@pytest.fixture(name='make_env')
+def _make_env():
+  envs = []
+
+  def make(task, seed=0):
+    env = suite.load('dexdlo', task, environment_kwargs={'random_state': seed})
+    envs.append(env)
+    return env
+
+  yield make
+  for env in envs:
+    env.close()
+
+
+def _read_video(path):
+  reader = imageio_ffmpeg.read_frames(path)
+  meta = next(reader)
+  width, height = meta['size']
+  frames = [np.frombuffer(raw, np.uint8).reshape(height, width, 3)
+            for raw in reader]
+  return meta, frames
+
+
+# --- Frame timing: pure. ---
+
+
+def test_frame_steps_play_in_real_time():
+  # 100 Hz control, 30 fps: frame k is the first step at or after k / 30 s.
+  steps = rendering.frame_steps(100, 0.01, 30)
+  assert steps[:5] == [0, 4, 7, 10, 14]
+  assert len(steps) == 31  # t = 0 and 30 frames over 1 s.
+  times = np.array(steps) * 0.01
+  assert np.all(np.abs(times - np.arange(31) / 30) < 0.01)
+  assert rendering.frame_steps(5, 0.01, 100) == [0, 1, 2, 3, 4, 5]
+
+
+@pytest.mark.parametrize('fps', [0, -5, 101])
+def test_bad_fps_is_refused(fps):
+  with pytest.raises(ValueError, match='fps must be in'):
+    rendering.frame_steps(10, 0.01, fps)
+
+
+# --- Backend selection and the missing-backend message: no GL needed. ---
+
+
+def test_probe_reports_a_bogus_backend():
+  works, why = rendering.probe_backend('no_such_backend')
+  assert not works
+  assert 'no_such_backend' in why
+
+
+def test_select_backend_names_the_packages(monkeypatch):
+  monkeypatch.setenv('MUJOCO_GL', 'no_such_backend')
+  with pytest.raises(rendering.RenderBackendError) as error:
+    rendering.select_backend()
+  message = str(error.value)
+  assert 'libegl1 libopengl0 libgl1-mesa-dri' in message
+  assert 'libosmesa6' in message
+  assert 'MUJOCO_GL=no_such_backend' in message
+
+
+def test_select_backend_tries_candidates_in_order():
+  # A fresh interpreter with MUJOCO_GL unset: every candidate is probed.
+  script = ('from dexdlo_suite import rendering\n'
+            'try:\n'
+            '  rendering.select_backend(candidates=("bogus_a", "bogus_b"))\n'
+            'except rendering.RenderBackendError as error:\n'
+            '  print(error)\n')
+  env = {k: v for k, v in os.environ.items() if k != 'MUJOCO_GL'}
+  env['PYTHONPATH'] = _REPO
+  result = subprocess.run([sys.executable, '-c', script], env=env, cwd=_REPO,
+                          capture_output=True, text=True, timeout=120,
+                          check=True)
+  assert 'MUJOCO_GL=bogus_a' in result.stdout
+  assert 'MUJOCO_GL=bogus_b' in result.stdout
+  assert 'libosmesa6' in result.stdout
+
+
+def test_binary_without_backend_exits_with_message(tmp_path):
+  env = dict(os.environ, MUJOCO_GL='no_such_backend', PYTHONPATH=_REPO)
+  result = subprocess.run(
+      [sys.executable, '-m', 'agents.render', '--task=grab_right',
+       f'--snapshot={tmp_path / "frame.png"}'],
+      env=env, cwd=_REPO, capture_output=True, text=True, timeout=120,
+      check=False)
+  assert result.returncode != 0
+  assert 'libegl1 libopengl0 libgl1-mesa-dri' in result.stderr
+  assert 'libosmesa6' in result.stderr
+  assert 'Traceback' not in result.stderr
+  assert not (tmp_path / 'frame.png').exists()
+
+
+# --- Videos. ---
+
+
+@needs_gl
+@pytest.mark.parametrize('task', TASK_NAMES)
+def test_video_has_the_requested_frames_size_and_fps(task, make_env, tmp_path):
+  env = make_env(task)
+  path = str(tmp_path / f'{task}.mp4')
+  steps, fps = 10, 30
+  policy = rendering.uniform_random_policy(env, seed=1)
+  info = rendering.render_episode_video(
+      env, policy, path, width=SMALL, height=SMALL + 32, fps=fps,
+      max_steps=steps, overlay=False)
+  expected_frames = len(rendering.frame_steps(steps, env.control_timestep(),
+                                              fps))
+  assert expected_frames == 4  # t = 0, 1/30, 2/30 and 3/30 s.
+  assert info['frames'] == expected_frames
+  assert info['steps'] == steps
+  assert (info['width'], info['height'], info['fps']) == (SMALL, SMALL + 32,
+                                                          fps)
+  meta, frames = _read_video(path)
+  assert meta['codec'] == 'h264'
+  assert meta['pix_fmt'].startswith('yuv420p')
+  assert meta['size'] == (SMALL, SMALL + 32)
+  assert meta['fps'] == fps
+  assert len(frames) == expected_frames
+  for frame in frames:
+    assert frame.std() > 10, 'blank frame'
+  # The hand and the DLO move between the first and the last frame.
+  change = np.abs(frames[-1].astype(float) - frames[0]).mean()
+  assert change > 0.5
+
+
+@needs_gl
+def test_episode_runs_to_its_end_and_reports_it(make_env, tmp_path):
+  env = make_env('bend')
+  zero = rendering.hold_initial_targets(env)
+  info = rendering.render_episode_video(
+      env, zero, str(tmp_path / 'bend.mp4'), width=32, height=32, fps=10,
+      max_steps=None, overlay=False)
+  # Without max_steps the episode runs until the task ends it.
+  assert env.task.step_count == info['steps']
+  assert (env.task.success or env.task.failure
+          or info['steps'] == env.task.config.episode_steps)
+  assert info['success'] == env.task.success
+  assert info['frames'] == len(rendering.frame_steps(info['steps'], 0.01, 10))
+
+
+@needs_gl
+def test_bad_video_arguments_are_refused(make_env, tmp_path):
+  env = make_env('grab_right')
+  zero = rendering.hold_initial_targets(env)
+  path = str(tmp_path / 'x.mp4')
+  with pytest.raises(ValueError, match='valid cameras are front, top, side'):
+    rendering.render_episode_video(env, zero, path, camera='fisheye')
+  with pytest.raises(ValueError, match='even width and height'):
+    rendering.render_episode_video(env, zero, path, width=97, height=96)
+  with pytest.raises(ValueError, match='width must be an integer from'):
+    rendering.render_episode_video(env, zero, path, width=4096, height=96)
+  with pytest.raises(ValueError, match='fps must be in'):
+    rendering.render_episode_video(env, zero, path, width=96, height=96,
+                                   fps=500)
+  assert not os.path.exists(path)
+
+
+# --- What a frame shows. ---
+
+
+def _goal_pixel(physics, camera, width, height, point):
+  from dm_control.mujoco import engine  # pylint: disable=g-import-not-at-top
+  matrix = engine.Camera(physics, height, width, camera).matrix
+  u, v, w = matrix @ np.append(point, 1.0)
+  return u / w, v / w
+
+
+@needs_gl
+def test_goal_marker_appears_at_the_goal(make_env):
+  env = make_env('end_tip_control')
+  env.reset()
+  physics, task = env.physics, env.task
+  size = 160
+  shown = rendering.render_frame(physics, 'front', size, size).astype(float)
+  task.goal_marker.set_pose(physics, position=[50.0, 50.0, -50.0])
+  physics.forward()
+  hidden = rendering.render_frame(physics, 'front', size, size).astype(float)
+  changed = np.abs(shown - hidden).sum(-1) > 30
+  assert changed.sum() > 10, 'the goal marker is not in the frame'
+  rows, columns = np.nonzero(changed)
+  u, v = _goal_pixel(physics, 'front', size, size, task.goal)
+  assert abs(np.median(columns) - u) < 8 and abs(np.median(rows) - v) < 8
+  # Where the marker is, the frame is greener than without it.
+  green_gain = (shown - hidden)[changed].mean(0)
+  assert green_gain[1] > green_gain[0] and green_gain[1] > green_gain[2]
+
+
+@needs_gl
+def test_snapshot_highlights_x_and_restores_colours(make_env, tmp_path):
+  env = make_env('end_tip_control')
+  task = env.task
+  path = str(tmp_path / 'snap.png')
+  capsule = task.dlo.capsules[task.config.controlled_keypoint]
+  frame = rendering.render_snapshot(env, path, camera='front', width=160,
+                                    height=160, overlay=False)
+  original = np.array(env.physics.bind(capsule).rgba)
+  assert not np.allclose(original, rendering.HIGHLIGHT_RGBA)  # restored
+  image = np.asarray(Image.open(path))
+  assert image.shape == (160, 160, 3)
+  np.testing.assert_array_equal(image, frame)
+  magenta = np.abs(frame.astype(float) - MAGENTA_RGB).max(-1) < 60
+  assert magenta.sum() >= 3, 'X is not highlighted'
+  # Without the highlight (a frame rendered directly) there is no magenta.
+  plain = rendering.render_frame(env.physics, 'front', 160, 160)
+  assert (np.abs(plain.astype(float) - MAGENTA_RGB).max(-1) < 60).sum() == 0
+
+
+@needs_gl
+def test_overlay_and_multi_camera(make_env, tmp_path):
+  env = make_env('pull')
+  path = str(tmp_path / 'multi.png')
+  with_text = rendering.render_snapshot(env, path, camera='multi', width=SMALL,
+                                        height=SMALL)
+  without = rendering.render_snapshot(env, path, camera='multi', width=SMALL,
+                                      height=SMALL, overlay=False)
+  assert with_text.shape == (SMALL, SMALL, 3)
+  half = SMALL // 2
+  tiles = [without[:half, :half], without[:half, half:], without[half:, :half]]
+  for tile in tiles:
+    assert tile.std() > 10, 'blank camera tile'
+  # The three views differ from each other; text goes in the fourth tile.
+  assert np.abs(tiles[0].astype(float) - tiles[1]).mean() > 5
+  assert np.abs(tiles[0].astype(float) - tiles[2]).mean() > 5
+  panel_diff = np.abs(with_text[half:, half:].astype(float) -
+                      without[half:, half:]).mean()
+  assert panel_diff > 1
+  np.testing.assert_array_equal(with_text[:half], without[:half])
+
+
+@needs_gl
+def test_shadows_flag_changes_the_frame(make_env):
+  env = make_env('grab_right')
+  env.reset()
+  plain = rendering.render_frame(env.physics, 'front', SMALL, SMALL)
+  shadowed = rendering.render_frame(env.physics, 'front', SMALL, SMALL,
+                                    shadows=True)
+  # (MuJoCo's shadow pass also relights the scene: frames differ widely.)
+  assert np.abs(shadowed.astype(float) - plain).mean() > 5
+
+
+# --- The binary. ---
+
+
+@needs_gl
+def test_binary_writes_video_and_snapshot(tmp_path):
+  video, snapshot = tmp_path / 'v.mp4', tmp_path / 's.png'
+  env = dict(os.environ, PYTHONPATH=_REPO)
+  result = subprocess.run(
+      [sys.executable, '-m', 'agents.render', '--task=grab_left',
+       '--policy=random', '--camera=multi', '--width=64', '--height=48',
+       '--fps=50', '--max_steps=6', '--episodes=2', f'--output={video}',
+       f'--snapshot={snapshot}'],
+      env=env, cwd=_REPO, capture_output=True, text=True, timeout=300,
+      check=False)
+  assert result.returncode == 0, result.stderr
+  meta, frames = _read_video(str(video))
+  assert meta['size'] == (64, 48) and meta['fps'] == 50
+  assert len(frames) == 2 * 4  # Two episodes of steps 0, 2, 4, 6.
+  assert Image.open(snapshot).size == (64, 48)
+
+
+@needs_gl
+@pytest.mark.parametrize('flag, message', [
+    ('--camera=fisheye', 'valid cameras are front, top, side, multi'),
+    ('--task=fold', 'valid tasks are grab_right'),
+    ('--width=81', 'even number of pixels'),
+    ('--policy=no/such/checkpoint.zip', 'neither one of zero, random'),
+])
+def test_binary_refuses_bad_flags(flag, message, tmp_path):
+  env = dict(os.environ, PYTHONPATH=_REPO)
+  result = subprocess.run(
+      [sys.executable, '-m', 'agents.render', flag,
+       f'--snapshot={tmp_path / "s.png"}'],
+      env=env, cwd=_REPO, capture_output=True, text=True, timeout=300,
+      check=False)
+  assert result.returncode != 0
+  assert message in result.stderr
