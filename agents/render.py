@@ -13,6 +13,7 @@ Debian packages to install.
 
 import os
 import sys
+import time
 
 from absl import app
 from absl import flags
@@ -44,6 +45,10 @@ _MAX_STEPS = flags.DEFINE_integer(
 _SHADOWS = flags.DEFINE_bool('shadows', False, 'Cast shadows (slow in '
                              'software rendering).')
 _OVERLAY = flags.DEFINE_bool('overlay', True, 'Draw the status text.')
+_BENCHMARK_FRAMES = flags.DEFINE_integer(
+    'benchmark_frames', 0, 'If > 0: render this many frames of the reset '
+    'scene (--camera, --width, --height, --shadows; no physics, no video) '
+    'and print the rendering frame rate instead of writing files.')
 
 _BUILTIN_POLICIES = ('zero', 'random')
 
@@ -63,7 +68,10 @@ def _validate_flags(task_names):
     if value < rendering.MIN_SIZE or value % 2:
       _usage(f'--{name} must be an even number of pixels >= '
              f'{rendering.MIN_SIZE} (H.264 yuv420p), got {value}.')
-  if not _OUTPUT.value and not _SNAPSHOT.value:
+  if _BENCHMARK_FRAMES.value < 0:
+    _usage(f'--benchmark_frames must be >= 0, got {_BENCHMARK_FRAMES.value}.')
+  if (not _OUTPUT.value and not _SNAPSHOT.value
+      and not _BENCHMARK_FRAMES.value):
     _usage('Nothing to write: give --output=VIDEO.mp4 and/or '
            '--snapshot=FRAME.png.')
   if _OUTPUT.value and not _OUTPUT.value.lower().endswith('.mp4'):
@@ -108,6 +116,21 @@ def make_policy(name, env, seed):
   return loader(name, env)
 
 
+def benchmark(env, backend):
+  """Prints frames per second of `render_frame` on the reset scene."""
+  env.reset()
+  render = lambda: rendering.render_frame(
+      env.physics, _CAMERA.value, _WIDTH.value, _HEIGHT.value, _SHADOWS.value)
+  render()  # The first frame also creates the GL context.
+  start = time.perf_counter()
+  for _ in range(_BENCHMARK_FRAMES.value):
+    render()
+  fps = _BENCHMARK_FRAMES.value / (time.perf_counter() - start)
+  print(f'{fps:.1f} frames/s: MUJOCO_GL={backend}, {_CAMERA.value}, '
+        f'{_WIDTH.value}x{_HEIGHT.value}, shadows={_SHADOWS.value}, '
+        f'{_BENCHMARK_FRAMES.value} frames.')
+
+
 def main(argv):
   if len(argv) > 1:
     _usage(f'Unexpected arguments: {argv[1:]}.')
@@ -122,6 +145,9 @@ def main(argv):
                    environment_kwargs={'random_state': _SEED.value})
   policy_seed = _SEED.value + 1  # Independent of the environment's draws.
   try:
+    if _BENCHMARK_FRAMES.value:
+      benchmark(env, backend)
+      return
     if _SNAPSHOT.value:
       policy = make_policy(_POLICY.value, env, policy_seed)
       rendering.render_snapshot(

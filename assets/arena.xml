@@ -30,12 +30,12 @@
            diffuse="0.3 0.3 0.3"/>
     <geom name="floor" type="plane" size="3 3 0.1" material="grid"/>
     <!-- Named cameras for rendering: fingers point +x, thumb side is -y.
-         front: from the fingertips, 45 deg down, on the thumb side's half of
-         the scene (the pulley and the bend and end-tip goals lie there);
-         top: straight down; side: from the thumb side, 25 deg down, for
-         heights (the pull weight, the hanging DLO of bend). -->
-    <camera name="front" pos="1.12 -0.22 0.85" xyaxes="0 1 0 -0.707 0 0.707" fovy="55"/>
-    <camera name="top" pos="0.22 -0.2 1.75" xyaxes="0 1 0 -1 0 0" fovy="45"/>
+         front: from the fingertips, 45 deg down; both grab keypoints (P_2,
+         P_22) and the bend and end-tip goals are in view. top: straight down,
+         pulley included. side: from the thumb side, 25 deg down, for heights
+         (the pull weight, the hanging DLO of bend). -->
+    <camera name="front" pos="1.32 0 1.05" xyaxes="0 1 0 -0.707 0 0.707" fovy="55"/>
+    <camera name="top" pos="0.22 -0.15 1.95" xyaxes="0 1 0 -1 0 0" fovy="50"/>
     <camera name="side" pos="0.3 -1.75 0.5" xyaxes="1 0 0 0 0.421 0.907" fovy="45"/>
   </worldbody>
 </mujoco>

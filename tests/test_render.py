@@ -207,6 +207,31 @@ def _goal_pixel(physics, camera, width, height, point):
   return u / w, v / w
 
 
+def _in_view(physics, camera, point, size=100, margin=2):
+  u, v = _goal_pixel(physics, camera, size, size, point)
+  return margin <= u <= size - margin and margin <= v <= size - margin
+
+
+@needs_gl
+@pytest.mark.parametrize('task', TASK_NAMES)
+def test_cameras_frame_x_goal_hand_and_props(task, make_env):
+  env = make_env(task)
+  for _ in range(2):
+    env.reset()
+    physics, task_instance = env.physics, env.task
+    x = task_instance.step_state.keypoints[
+        task_instance.config.controlled_keypoint]
+    for camera in ('front', 'top'):
+      for label, point in (('X', x), ('G', task_instance.goal),
+                           ('palm', task_instance.step_state.palm)):
+        assert _in_view(physics, camera, point), f'{label} not in {camera}'
+    if task == 'pull':
+      for prop in (task_instance.pulley.string_site,
+                   task_instance.weight.hook_site):
+        for camera in ('top', 'side'):
+          assert _in_view(physics, camera, physics.bind(prop).xpos), camera
+
+
 @needs_gl
 def test_goal_marker_appears_at_the_goal(make_env):
   env = make_env('end_tip_control')
