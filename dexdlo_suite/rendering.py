@@ -244,10 +244,17 @@ def frame_steps(num_steps, control_timestep, fps):
   time k / fps. Fractional timing accumulates: at 100 Hz and 30 fps the
   steps are 0, 4, 7, 10, 14, ..."""
   check_fps(fps, control_timestep)
-  duration = num_steps * control_timestep
-  count = int(np.floor(duration * fps + 1e-9)) + 1
-  return [int(np.ceil(k / (fps * control_timestep) - 1e-9))
-          for k in range(count)]
+  steps = []
+  while _frame_step(len(steps), fps, control_timestep) <= num_steps:
+    steps.append(_frame_step(len(steps), fps, control_timestep))
+  return steps
+
+
+def _frame_step(index, fps, control_timestep):
+  """The control step of frame `index`: the first at or after index / fps s
+  (the tolerance keeps exact multiples, e.g. 3 frames at 100/30 steps each,
+  on their step despite rounding)."""
+  return int(np.ceil(index / (fps * control_timestep) - 1e-9))
 
 
 def check_fps(fps, control_timestep):
@@ -275,7 +282,6 @@ class _Recorder:
     self._shadows = shadows
     self._overlay = overlay
     self._title = title or _task_title(env.task)
-    self._period = 1.0 / (fps * env.control_timestep())  # steps per frame
 
   def frame(self, cumulative_reward):
     task = self._env.task
@@ -290,18 +296,17 @@ class _Recorder:
     calls `emit(frame)` at the video rate. Returns the episode's summary."""
     time_step = self._env.reset()
     check_size(self._env.physics, self._width, self._height)
-    total, steps, frames, next_frame = 0.0, 0, 0, 0.0
-    emit(self.frame(total))
-    frames += 1
-    next_frame += self._period
-    while not time_step.last() and (max_steps is None or steps < max_steps):
+    control_timestep = self._env.control_timestep()
+    total, steps, frames = 0.0, 0, 0
+    while True:
+      if steps == _frame_step(frames, self._fps, control_timestep):
+        emit(self.frame(total))
+        frames += 1
+      if time_step.last() or (max_steps is not None and steps >= max_steps):
+        break
       time_step = self._env.step(policy(time_step))
       steps += 1
       total += float(time_step.reward or 0.0)
-      if steps >= next_frame - 1e-9:
-        emit(self.frame(total))
-        frames += 1
-        next_frame += self._period
     task = self._env.task
     return dict(frames=frames, steps=steps, success=bool(task.success),
                 failure=bool(task.failure), distance=float(task.step_state.distance),

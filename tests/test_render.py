@@ -166,6 +166,25 @@ def test_video_has_the_requested_frames_size_and_fps(task, make_env, tmp_path):
 
 
 @needs_gl
+def test_frames_are_taken_at_the_video_rate(make_env, tmp_path, monkeypatch):
+  env = make_env('grab_right')
+  captured_at = []
+
+  def fake_render_frame(physics, camera, width, height, shadows, lines):
+    del physics, camera, shadows, lines
+    captured_at.append(env.task.step_count)
+    return np.full((height, width, 3), 128, np.uint8)
+
+  monkeypatch.setattr(rendering, 'render_frame', fake_render_frame)
+  info = rendering.render_episode_video(
+      env, rendering.hold_initial_targets(env), str(tmp_path / 'v.mp4'),
+      width=32, height=32, fps=30, max_steps=20)
+  # 100 Hz control, 30 fps: one frame every 3 1/3 steps, rounded up.
+  assert captured_at == [0, 4, 7, 10, 14, 17, 20]
+  assert info['frames'] == 7 and info['steps'] == 20
+
+
+@needs_gl
 def test_episode_runs_to_its_end_and_reports_it(make_env, tmp_path):
   env = make_env('bend')
   zero = rendering.hold_initial_targets(env)
