@@ -1,0 +1,1 @@
+"""Binaries: train, evaluate and plot DexDLO policies (absl flags)."""

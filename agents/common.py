@@ -1,0 +1,284 @@
+"""What agents/train.py, evaluate.py and plot.py share.
+
+- Task keyword arguments: parsed from JSON and checked against the task.
+- Checkpoints: one zip per checkpoint, `checkpoints/ckpt_<step>.zip`, that
+  `stable_baselines3.PPO.load` reads as it is (policy, value function and
+  optimizer state), plus one extra entry, `dexdlo_training_state.pkl`, with
+  what SB3 does not save: the step counter, the training configuration, RNG
+  states (python, numpy, torch, action space, every environment's composer
+  random state) and the tasks' curriculum states. A checkpoint is written to
+  `<name>.tmp`, flushed to disk and renamed (`os.replace`, atomic on POSIX),
+  so a kill at any moment leaves every earlier checkpoint intact.
+- Episodes: `run_episodes` runs a policy on a `DexDLOEnv`.
+- The metrics CSV and its columns.
+"""
+
+import csv
+import functools
+import glob
+import io
+import json
+import math
+import os
+import pickle
+import re
+import zipfile
+
+import numpy as np
+
+from dexdlo_suite import gym_env
+from dexdlo_suite import suite
+from dexdlo_suite.tasks import base as tasks_base
+
+CONTROL_TIMESTEP = tasks_base.CONTROL_TIMESTEP  # s per control step.
+CHECKPOINT_DIR = 'checkpoints'
+TRAINING_STATE_ENTRY = 'dexdlo_training_state.pkl'
+CHECKPOINT_FORMAT = 1
+METRICS_CSV = 'metrics.csv'
+CONFIG_JSON = 'config.json'
+CURVES_PNG = 'curves.png'
+_CHECKPOINT_RE = re.compile(r'^ckpt_(\d+)\.zip$')
+
+# One row per evaluation; NaN where a value is not available (no training
+# episode ended since the last row, evaluation off, no success, no
+# curriculum).
+METRICS_COLUMNS = (
+    'step',  # environment steps so far (all envs).
+    'train_episodes',  # training episodes ended since the previous row.
+    'train_mean_reward',  # their mean return.
+    'train_success_rate',
+    'train_mean_length',  # control steps.
+    'eval_episodes',
+    'eval_success_rate',
+    'eval_mean_reward',
+    'eval_mean_length',
+    'eval_mean_time_to_success_s',
+    'curriculum_successes',  # mean over the training envs.
+    'steps_per_second',  # training steps / (rollout + update) seconds.
+    'rollout_seconds',  # since the previous row.
+    'update_seconds',
+    'eval_seconds',
+    'wall_seconds',  # rollout + update seconds so far, across resumes.
+)
+
+
+class UsageError(Exception):
+  """A bad flag value; the binaries print it and exit non-zero."""
+
+
+# --- Task keyword arguments. ---
+
+
+def parse_task_kwargs(text):
+  """Parses `--task_kwargs`, a JSON object."""
+  try:
+    value = json.loads(text) if text else {}
+  except json.JSONDecodeError as error:
+    raise UsageError(
+        f'--task_kwargs must be a JSON object such as '
+        f'\'{{"initial_successes": 0}}\'; could not parse {text!r}: '
+        f'{error}.') from None
+  if not isinstance(value, dict):
+    raise UsageError(f'--task_kwargs must be a JSON object, got {text!r}.')
+  return value
+
+
+def check_task(task, task_kwargs):
+  """Builds the task once so that bad kwargs fail here, clearly."""
+  try:
+    suite.load('dexdlo', task, task_kwargs=task_kwargs).close()
+  except TypeError as error:
+    raise UsageError(
+        f'Task {task!r} does not accept the task kwargs {task_kwargs}: '
+        f'{error}.') from None
+  except ValueError as error:
+    raise UsageError(f'Invalid task kwargs {task_kwargs} for task '
+                     f'{task!r}: {error}') from None
+
+
+def make_env(task, task_kwargs=None, max_episode_steps=None):
+  """The training/evaluation environment (module-level: picklable)."""
+  return gym_env.make_env(task, task_kwargs=task_kwargs,
+                          max_episode_steps=max_episode_steps)
+
+
+def env_factory(task, task_kwargs=None, max_episode_steps=None):
+  return functools.partial(make_env, task, task_kwargs, max_episode_steps)
+
+
+# --- Episodes. ---
+
+
+def run_episodes(env, predict, episodes, seed=None):
+  """Runs `episodes` episodes of `predict` on a `DexDLOEnv`.
+
+  Args:
+    env: a `gym_env.DexDLOEnv`.
+    predict: maps a (stacked) observation to a normalized action.
+    episodes: number of episodes.
+    seed: seeds the first reset (None: continue the env's random state).
+
+  Returns:
+    A list of dicts, one per episode: reward, length (control steps),
+    success, failure, truncated, time_to_success_s (None unless success).
+  """
+  results = []
+  for index in range(episodes):
+    observation, _ = env.reset(seed=seed if index == 0 else None)
+    total, length = 0.0, 0
+    while True:
+      observation, reward, terminated, truncated, info = env.step(
+          predict(observation))
+      total += reward
+      length += 1
+      if terminated or truncated:
+        break
+    success = bool(info['is_success'])
+    results.append(dict(
+        reward=total, length=length, success=success,
+        failure=bool(info['is_failure']), truncated=bool(truncated),
+        time_to_success_s=length * CONTROL_TIMESTEP if success else None))
+  return results
+
+
+def summarize_episodes(results):
+  """Success rate, mean/std reward, mean length, mean time to success."""
+  nan = float('nan')
+  if not results:
+    return dict(episodes=0, success_rate=nan, mean_reward=nan,
+                std_reward=nan, mean_length=nan, mean_time_to_success_s=nan)
+  rewards = np.array([r['reward'] for r in results])
+  times = [r['time_to_success_s'] for r in results if r['success']]
+  return dict(
+      episodes=len(results),
+      success_rate=float(np.mean([r['success'] for r in results])),
+      mean_reward=float(rewards.mean()),
+      std_reward=float(rewards.std()),
+      mean_length=float(np.mean([r['length'] for r in results])),
+      mean_time_to_success_s=float(np.mean(times)) if times else nan)
+
+
+# --- Checkpoints. ---
+
+
+def checkpoint_dir(logdir):
+  return os.path.join(logdir, CHECKPOINT_DIR)
+
+
+def checkpoint_path(logdir, step):
+  return os.path.join(checkpoint_dir(logdir), f'ckpt_{step:010d}.zip')
+
+
+def list_checkpoints(logdir):
+  """[(step, path)] of complete checkpoints, oldest first."""
+  found = []
+  for path in glob.glob(os.path.join(checkpoint_dir(logdir), 'ckpt_*.zip')):
+    match = _CHECKPOINT_RE.match(os.path.basename(path))
+    if match:
+      found.append((int(match.group(1)), path))
+  return sorted(found)
+
+
+def resolve_checkpoint(path):
+  """A checkpoint file, or the newest checkpoint of a log directory."""
+  if os.path.isfile(path):
+    return path
+  if os.path.isdir(path):
+    found = list_checkpoints(path) or (
+        list_checkpoints(os.path.dirname(path.rstrip('/')))
+        if os.path.basename(path.rstrip('/')) == CHECKPOINT_DIR else [])
+    if found:
+      return found[-1][1]
+    raise UsageError(f'No checkpoint in {path!r} (looked for '
+                     f'{os.path.join(path, CHECKPOINT_DIR, "ckpt_*.zip")}).')
+  raise UsageError(f'--checkpoint {path!r} is neither a checkpoint file nor '
+                   f'a log directory.')
+
+
+def save_checkpoint(model, training_state, logdir, step, keep=None):
+  """Writes `ckpt_<step>.zip` atomically; keeps the newest `keep`."""
+  os.makedirs(checkpoint_dir(logdir), exist_ok=True)
+  buffer = io.BytesIO()
+  model.save(buffer)
+  with zipfile.ZipFile(buffer, 'a') as archive:
+    archive.writestr(TRAINING_STATE_ENTRY, pickle.dumps(training_state))
+  final = checkpoint_path(logdir, step)
+  temporary = final + '.tmp'
+  with open(temporary, 'wb') as file:
+    file.write(buffer.getvalue())
+    file.flush()
+    os.fsync(file.fileno())
+  os.replace(temporary, final)
+  _fsync_dir(checkpoint_dir(logdir))
+  if keep is not None:
+    for _, old in list_checkpoints(logdir)[:-keep]:
+      os.remove(old)
+  return final
+
+
+def load_training_state(path):
+  """The training state stored in a checkpoint zip."""
+  try:
+    with zipfile.ZipFile(path) as archive:
+      state = pickle.loads(archive.read(TRAINING_STATE_ENTRY))
+  except (zipfile.BadZipFile, KeyError) as error:
+    raise UsageError(f'{path!r} is not a dexdlo training checkpoint: '
+                     f'{error}.') from None
+  if state.get('format') != CHECKPOINT_FORMAT:
+    raise UsageError(f'{path!r} has checkpoint format '
+                     f'{state.get("format")}; this code reads '
+                     f'{CHECKPOINT_FORMAT}.')
+  return state
+
+
+def remove_temporary_checkpoints(logdir):
+  for path in glob.glob(os.path.join(checkpoint_dir(logdir), '*.tmp')):
+    os.remove(path)
+
+
+def _fsync_dir(path):
+  try:
+    descriptor = os.open(path, os.O_RDONLY)
+  except OSError:
+    return
+  try:
+    os.fsync(descriptor)
+  finally:
+    os.close(descriptor)
+
+
+# --- Metrics CSV. ---
+
+
+def read_metrics(path):
+  """Rows of a metrics CSV as dicts of floats."""
+  with open(path, newline='') as file:
+    return [{k: float(v) if v not in ('', None) else math.nan
+             for k, v in row.items()} for row in csv.DictReader(file)]
+
+
+def truncate_metrics(path, max_step):
+  """Drops rows after `max_step` (those written after the checkpoint a
+  resumed run starts from), atomically."""
+  if not os.path.exists(path):
+    return
+  with open(path, newline='') as file:
+    rows = list(csv.DictReader(file))
+  kept = [row for row in rows if float(row['step']) <= max_step]
+  temporary = path + '.tmp'
+  with open(temporary, 'w', newline='') as file:
+    writer = csv.DictWriter(file, fieldnames=METRICS_COLUMNS)
+    writer.writeheader()
+    writer.writerows(kept)
+  os.replace(temporary, path)
+
+
+def append_metrics(path, row):
+  new = not os.path.exists(path)
+  with open(path, 'a', newline='') as file:
+    writer = csv.DictWriter(file, fieldnames=METRICS_COLUMNS)
+    if new:
+      writer.writeheader()
+    writer.writerow({k: row.get(k, math.nan) for k in METRICS_COLUMNS})
+    file.flush()
+    os.fsync(file.fileno())

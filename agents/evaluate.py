@@ -1,0 +1,180 @@
+r"""Evaluates trained DexDLO policies: success rate, reward, time to success.
+
+  python -m agents.evaluate --checkpoint=runs/grab_right/seed_0 \
+      --episodes=100 --output=runs/grab_right/eval.json
+
+`--checkpoint` is a checkpoint zip or a training log directory (its newest
+checkpoint); repeat it for a table with one row per task/checkpoint. Each
+checkpoint is run for `--episodes` deterministic episodes (the policy's mean
+action) on its task, with its training task kwargs; the environment's first
+reset is seeded with `--seed`, so the same flags give the same table.
+
+Time to success = control steps until the success flag * 0.01 s, averaged
+over the successful episodes (the paper reports 1.9 s for grab right, 0.8 s
+for grab left, 13.5 s for pulling 0.4 kg).
+
+Randomization level: `--initial_successes=N` passes `initial_successes=N` to
+the task (N=1000: the full ranges), where the task supports it; without it
+the task starts from the curriculum state saved in the checkpoint, if any.
+"""
+
+import json
+import os
+import sys
+
+from absl import app
+from absl import flags
+
+_CHECKPOINT = flags.DEFINE_multi_string(
+    'checkpoint', None, 'Checkpoint zip or training log directory; '
+    'repeatable.')
+_EPISODES = flags.DEFINE_integer('episodes', 10, 'Episodes per checkpoint.',
+                                 lower_bound=1)
+_SEED = flags.DEFINE_integer('seed', 0, 'Seed of the first reset.')
+_OUTPUT = flags.DEFINE_string('output', None, 'Write the results as JSON '
+                              'here.')
+_INITIAL_SUCCESSES = flags.DEFINE_integer(
+    'initial_successes', None, 'Curriculum success count of the evaluation '
+    '(randomization level), if the task supports it.', lower_bound=0)
+_MAX_EPISODE_STEPS = flags.DEFINE_integer(
+    'max_episode_steps', None, 'Override the checkpoint\'s extra episode '
+    'limit (default: the one it was trained with, normally none).',
+    lower_bound=1)
+_VIDEO = flags.DEFINE_string(
+    'video', None, 'Save a video of the first episode of the first '
+    'checkpoint here (MP4), via dexdlo_suite.rendering.')
+
+
+def _task_kwargs(config, initial_successes):
+  """The training kwargs, plus initial_successes when asked and supported."""
+  from agents import common  # pylint: disable=g-import-not-at-top
+  kwargs = dict(config['task_kwargs'])
+  if initial_successes is None:
+    return kwargs, None
+  candidate = dict(kwargs, initial_successes=initial_successes)
+  try:
+    common.check_task(config['task'], candidate)
+  except common.UsageError as error:
+    print(f'Note: task {config["task"]!r} does not take initial_successes '
+          f'({error}); evaluating at its default randomization.')
+    return kwargs, None
+  return candidate, initial_successes
+
+
+def evaluate_checkpoint(path, episodes, seed, initial_successes=None,
+                        max_episode_steps=None):
+  """Runs one checkpoint; returns its summary dict (JSON-ready)."""
+  # pylint: disable=g-import-not-at-top
+  import stable_baselines3
+  from agents import common
+  # pylint: enable=g-import-not-at-top
+  state = common.load_training_state(path)
+  config = state['config']
+  task_kwargs, used_successes = _task_kwargs(config, initial_successes)
+  limit = max_episode_steps or config['max_episode_steps']
+  env = common.make_env(config['task'], task_kwargs, limit)
+  if used_successes is None:
+    env.set_curriculum_state(state['rng']['curricula'][0])
+  model = stable_baselines3.PPO.load(path, device='cpu')
+  predict = lambda o: model.predict(o, deterministic=True)[0]
+  results = common.run_episodes(env, predict, episodes, seed=seed)
+  env.close()
+  summary = common.summarize_episodes(results)
+  summary.update(task=config['task'], checkpoint=path, step=state['step'],
+                 seed=seed, initial_successes=used_successes,
+                 task_kwargs=task_kwargs, max_episode_steps=limit,
+                 per_episode=results)
+  return summary, model, config, task_kwargs
+
+
+def save_video(path, model, config, task_kwargs, seed):
+  """The first evaluation episode (same seed) as a video, if rendering is
+  available in this version of the suite."""
+  try:
+    from dexdlo_suite import rendering  # pylint: disable=g-import-not-at-top
+  except ImportError as error:
+    print(f'No video: dexdlo_suite.rendering is not available ({error}).')
+    return None
+  import numpy as np  # pylint: disable=g-import-not-at-top
+  from dexdlo_suite import gym_env  # pylint: disable=g-import-not-at-top
+  from dexdlo_suite import suite  # pylint: disable=g-import-not-at-top
+  dm_env = suite.load('dexdlo', config['task'], task_kwargs=task_kwargs,
+                      environment_kwargs={'random_state': seed})
+  # Same first episode as the evaluation's (its first reset used `seed`).
+  dm_env.random_state.set_state(np.random.RandomState(seed).get_state())
+  policy = gym_env.DmEnvPolicy(
+      dm_env, lambda o: model.predict(o, deterministic=True)[0])
+  info = rendering.render_episode_video(
+      dm_env, policy, path, camera='front', width=480, height=480, fps=30,
+      shadows=False)
+  print(f'Video: {path} ({info})')
+  return info
+
+
+def format_table(summaries):
+  header = ('task', 'step', 'episodes', 'success rate', 'mean reward',
+            'time to success (s)')
+  rows = [header]
+  for s in summaries:
+    rows.append((s['task'], str(s['step']), str(s['episodes']),
+                 f'{s["success_rate"]:.2f}',
+                 f'{s["mean_reward"]:.1f} +- {s["std_reward"]:.1f}',
+                 'n/a' if s['mean_time_to_success_s'] != s[
+                     'mean_time_to_success_s']
+                 else f'{s["mean_time_to_success_s"]:.2f}'))
+  widths = [max(len(r[i]) for r in rows) for i in range(len(header))]
+  lines = ['  '.join(c.ljust(w) for c, w in zip(r, widths)) for r in rows]
+  lines.insert(1, '  '.join('-' * w for w in widths))
+  return '\n'.join(lines)
+
+
+def main(argv):
+  if len(argv) > 1:
+    sys.exit(f'Unexpected arguments {argv[1:]}.')
+  from agents import common  # pylint: disable=g-import-not-at-top
+  try:
+    paths = [common.resolve_checkpoint(p) for p in _CHECKPOINT.value]
+    for path in paths:
+      common.load_training_state(path)
+  except common.UsageError as error:
+    sys.exit(f'Error: {error}')
+  summaries = []
+  for index, path in enumerate(paths):
+    summary, model, config, task_kwargs = evaluate_checkpoint(
+        path, _EPISODES.value, _SEED.value, _INITIAL_SUCCESSES.value,
+        _MAX_EPISODE_STEPS.value)
+    summaries.append(summary)
+    if index == 0 and _VIDEO.value:
+      summary['video'] = save_video(_VIDEO.value, model, config, task_kwargs,
+                                    _SEED.value)
+  print(format_table(summaries))
+  if _OUTPUT.value:
+    os.makedirs(os.path.dirname(os.path.abspath(_OUTPUT.value)),
+                exist_ok=True)
+    with open(_OUTPUT.value, 'w') as file:
+      json.dump({'results': _without_nan(summaries)}, file, indent=2,
+                default=_json_default)
+    print(f'Results: {_OUTPUT.value}')
+
+
+def _without_nan(value):
+  """NaN (e.g. no success: no time to success) -> null, for strict JSON."""
+  if isinstance(value, float) and value != value:
+    return None
+  if isinstance(value, dict):
+    return {k: _without_nan(v) for k, v in value.items()}
+  if isinstance(value, (list, tuple)):
+    return [_without_nan(v) for v in value]
+  return value
+
+
+def _json_default(value):
+  try:
+    return value.item()  # numpy scalars.
+  except AttributeError:
+    return str(value)
+
+
+if __name__ == '__main__':
+  flags.mark_flag_as_required('checkpoint')
+  app.run(main)

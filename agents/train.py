@@ -1,0 +1,416 @@
+r"""Trains a DexDLO policy with PPO as the paper did.
+
+  python -m agents.train --task=grab_right --logdir=runs/grab_right/seed_0
+
+Paper settings (Sec. "DexDLO Framework", "Experiment Setup"): Stable-Baselines3
+PPO with its default hyperparameters except the MLP, 1024-512-128 ReLU units
+for both the policy and the value function; 1e6 environment steps; one
+environment; evaluation every 1e4 steps. Every deviation is a flag whose
+default is the paper's setting (`--ppo_*`, `--n_envs`, `--max_episode_steps`).
+
+Evaluations and checkpoints happen between PPO iterations (every
+`n_steps * n_envs` = 2048 steps by default), at the first iteration boundary
+at or after each multiple of `--eval_every` / `--checkpoint_every`, so the
+logged steps are 0, 10240, 20480, ... with the defaults.
+
+Writes to --logdir: `metrics.csv` (one row per evaluation, columns in
+agents/common.py), `tensorboard/` (the same scalars plus SB3's `train/*`
+losses), `checkpoints/ckpt_<step>.zip` (atomic; `--resume` continues from the
+newest), `config.json` and `curves.png`.
+"""
+
+import json
+import os
+import random
+import sys
+import time
+
+from absl import app
+from absl import flags
+
+from dexdlo_suite import suite
+
+_TASK = flags.DEFINE_enum('task', None, suite.TASK_NAMES, 'Task to train.')
+_TOTAL_STEPS = flags.DEFINE_integer(
+    'total_steps', 1_000_000, 'Environment steps (all envs together); the '
+    'paper: 1e6. Training stops at the first PPO iteration boundary at or '
+    'after it.', lower_bound=1)
+_SEED = flags.DEFINE_integer('seed', 0, 'Seed of PPO (torch, numpy) and of '
+                             'the environments (env i gets seed + i).')
+_N_ENVS = flags.DEFINE_integer(
+    'n_envs', 1, 'Parallel training environments (SubprocVecEnv when > 1); '
+    'the paper: 1. Note: PPO collects n_steps per env per iteration.',
+    lower_bound=1)
+_LOGDIR = flags.DEFINE_string(
+    'logdir', None, 'Output directory; default runs/<task>/seed_<seed>.')
+_EVAL_EVERY = flags.DEFINE_integer(
+    'eval_every', 10_000, 'Evaluate (and log a CSV row) every this many '
+    'steps; the paper: 1e4.', lower_bound=1)
+_EVAL_EPISODES = flags.DEFINE_integer(
+    'eval_episodes', 10, 'Deterministic evaluation episodes per evaluation '
+    '(0: log training statistics only).', lower_bound=0)
+_CHECKPOINT_EVERY = flags.DEFINE_integer(
+    'checkpoint_every', 50_000, 'Write a checkpoint every this many steps '
+    '(and at the end).', lower_bound=1)
+_KEEP_CHECKPOINTS = flags.DEFINE_integer(
+    'keep_checkpoints', 2, 'Keep this many newest checkpoints (each is ~55 MB '
+    'with the paper network).', lower_bound=1)
+_RESUME = flags.DEFINE_bool(
+    'resume', False, 'Continue from the newest checkpoint in --logdir (starts '
+    'fresh if there is none).')
+_TASK_KWARGS = flags.DEFINE_string(
+    'task_kwargs', '{}', 'Task keyword arguments as a JSON object, e.g. '
+    '\'{"reach_gating": false}\' (ablations) or \'{"initial_successes": 0}\' '
+    '(curriculum start, where the task supports it).')
+_MAX_EPISODE_STEPS = flags.DEFINE_integer(
+    'max_episode_steps', None, 'Deviation: truncate episodes after this many '
+    'control steps, below the task\'s own limit (paper: 1500, pull 3000). '
+    'For fast tests.', lower_bound=1)
+_PPO_N_STEPS = flags.DEFINE_integer(
+    'ppo_n_steps', None, 'Deviation: PPO n_steps (steps per env per '
+    'iteration); default: SB3\'s 2048. Must be > 1.', lower_bound=2)
+_PPO_BATCH_SIZE = flags.DEFINE_integer(
+    'ppo_batch_size', None, 'Deviation: PPO minibatch size; default: SB3\'s '
+    '64.', lower_bound=2)
+_PPO_N_EPOCHS = flags.DEFINE_integer(
+    'ppo_n_epochs', None, 'Deviation: PPO epochs per iteration; default: '
+    'SB3\'s 10.', lower_bound=1)
+_DEVICE = flags.DEFINE_string('device', 'auto', 'torch device (SB3 default: '
+                              'auto).')
+_PROGRESS_BAR = flags.DEFINE_bool('progress_bar', True,
+                                  'Show a progress bar (tqdm + rich).')
+_PLOT = flags.DEFINE_bool('plot', True, 'Write curves.png at the end.')
+
+NET_ARCH = (1024, 512, 128)  # hidden units (paper Sec. "DexDLO Framework").
+EVAL_SEED_OFFSET = 10_000  # the evaluation env's seed is seed + this.
+# Settings that a resumed run must share with its checkpoint.
+_RESUME_KEYS = ('task', 'task_kwargs', 'n_envs', 'max_episode_steps',
+                'ppo_kwargs', 'seed')
+
+
+def policy_kwargs():
+  """The paper's MLP: 1024-512-128, ReLU, separate policy and value nets."""
+  import torch  # pylint: disable=g-import-not-at-top
+  return dict(net_arch=dict(pi=list(NET_ARCH), vf=list(NET_ARCH)),
+              activation_fn=torch.nn.ReLU)
+
+
+def ppo_kwargs_from_flags():
+  """Only the deviations from SB3's defaults that were asked for."""
+  kwargs = {}
+  if _PPO_N_STEPS.value is not None:
+    kwargs['n_steps'] = _PPO_N_STEPS.value
+  if _PPO_BATCH_SIZE.value is not None:
+    kwargs['batch_size'] = _PPO_BATCH_SIZE.value
+  if _PPO_N_EPOCHS.value is not None:
+    kwargs['n_epochs'] = _PPO_N_EPOCHS.value
+  return kwargs
+
+
+class Trainer:
+  """Owns the model, the envs, the logs and the checkpoint state."""
+
+  def __init__(self, config):
+    # Heavy imports here, so `--help` and flag errors are fast.
+    # pylint: disable=g-import-not-at-top
+    import numpy as np
+    import stable_baselines3
+    from stable_baselines3.common import env_util
+    from stable_baselines3.common import logger as sb3_logger
+    from stable_baselines3.common import vec_env
+    import torch
+    from torch.utils import tensorboard
+    from agents import common
+    # pylint: enable=g-import-not-at-top
+    self._np, self._torch, self._common = np, torch, common
+    self.config = config
+    self.logdir = config['logdir']
+    os.makedirs(self.logdir, exist_ok=True)
+    common.remove_temporary_checkpoints(self.logdir)
+    self.metrics_path = os.path.join(self.logdir, common.METRICS_CSV)
+
+    factory = common.env_factory(config['task'], config['task_kwargs'],
+                                 config['max_episode_steps'])
+    self.env = env_util.make_vec_env(
+        factory, n_envs=config['n_envs'], seed=config['seed'],
+        vec_env_cls=(vec_env.SubprocVecEnv if config['n_envs'] > 1
+                     else vec_env.DummyVecEnv))
+    self.eval_env = factory()
+    self.eval_seed = config['seed'] + EVAL_SEED_OFFSET
+    self.eval_env_seeded = False
+
+    checkpoints = common.list_checkpoints(self.logdir)
+    self.state = None
+    purge_step = None
+    if checkpoints and not config['resume']:
+      raise common.UsageError(
+          f'{self.logdir!r} already has checkpoints (newest: '
+          f'{checkpoints[-1][1]}); pass --resume to continue it or choose '
+          f'another --logdir.')
+    if checkpoints:
+      self._resume(checkpoints[-1][1])
+    else:
+      if config['resume']:
+        print(f'No checkpoint in {self.logdir}; starting a new run.')
+      if os.path.exists(self.metrics_path):
+        os.remove(self.metrics_path)
+      self.model = stable_baselines3.PPO(
+          'MlpPolicy', self.env, seed=config['seed'], device=config['device'],
+          policy_kwargs=policy_kwargs(), **config['ppo_kwargs'])
+      self.last_row_step = None
+      self.last_checkpoint_step = 0
+      self.wall_seconds = 0.0
+    if self.state is not None:
+      # TensorBoard drops events at or after this step from the killed run.
+      purge_step = self.state['step'] + 1
+    with open(os.path.join(self.logdir, common.CONFIG_JSON), 'w') as file:
+      json.dump({k: v for k, v in config.items()}, file, indent=2,
+                sort_keys=True)
+    self.model.set_logger(sb3_logger.Logger(folder=None, output_formats=[]))
+    self.writer = tensorboard.SummaryWriter(
+        os.path.join(self.logdir, 'tensorboard'), purge_step=purge_step)
+
+  # --- Resume. ---
+
+  def _resume(self, path):
+    import stable_baselines3  # pylint: disable=g-import-not-at-top
+    common = self._common
+    state = common.load_training_state(path)
+    saved = state['config']
+    different = [f'{k}: checkpoint {saved.get(k)!r}, flags '
+                 f'{self.config[k]!r}' for k in _RESUME_KEYS
+                 if saved.get(k) != self.config[k]]
+    if different:
+      raise common.UsageError(
+          f'--resume: the flags differ from the checkpoint {path}: '
+          + '; '.join(different) + '.')
+    self.model = stable_baselines3.PPO.load(
+        path, env=self.env, device=self.config['device'])
+    if self.model.num_timesteps != state['step']:
+      raise common.UsageError(
+          f'{path}: SB3 step counter {self.model.num_timesteps} != '
+          f'{state["step"]}.')
+    self._restore_rng(state['rng'])
+    self.state = state
+    self.last_row_step = state['last_row_step']
+    self.last_checkpoint_step = state['step']
+    self.wall_seconds = state['wall_seconds']
+    common.truncate_metrics(self.metrics_path, state['step'])
+    print(f'Resuming {self.logdir} from step {state["step"]} ({path}).')
+
+  def _rng_state(self):
+    torch, np = self._torch, self._np
+    return dict(
+        python=random.getstate(), numpy=np.random.get_state(),
+        torch=torch.get_rng_state(),
+        action_space=self.model.action_space.np_random.bit_generator.state,
+        envs=self.env.env_method('get_rng_state'),
+        eval_env=self.eval_env.get_rng_state(),
+        eval_env_seeded=self.eval_env_seeded,
+        curricula=self.env.env_method('get_curriculum_state'),
+        eval_curriculum=self.eval_env.get_curriculum_state())
+
+  def _restore_rng(self, rng):
+    random.setstate(rng['python'])
+    self._np.random.set_state(rng['numpy'])
+    self._torch.set_rng_state(rng['torch'])
+    self.model.action_space.np_random.bit_generator.state = (
+        rng['action_space'])
+    # PPO.load seeded the envs' next reset; the saved states replace that.
+    self.env._reset_seeds()  # pylint: disable=protected-access
+    for index, env_state in enumerate(rng['envs']):
+      self.env.env_method('set_rng_state', env_state, indices=[index])
+    for index, curriculum in enumerate(rng['curricula']):
+      self.env.env_method('set_curriculum_state', curriculum,
+                          indices=[index])
+    self.eval_env.set_rng_state(rng['eval_env'])
+    self.eval_env.set_curriculum_state(rng['eval_curriculum'])
+    self.eval_env_seeded = rng['eval_env_seeded']
+
+  # --- Logging, evaluation, checkpoints. ---
+
+  def evaluate(self):
+    """Deterministic episodes of the current policy; the eval env starts
+    each evaluation at the training env 0's curriculum level."""
+    self.eval_env.set_curriculum_state(
+        self.env.env_method('get_curriculum_state', indices=[0])[0])
+    predict = lambda o: self.model.predict(o, deterministic=True)[0]
+    results = self._common.run_episodes(
+        self.eval_env, predict, self.config['eval_episodes'],
+        seed=None if self.eval_env_seeded else self.eval_seed)
+    self.eval_env_seeded = True
+    return self._common.summarize_episodes(results)
+
+  def log_row(self, step, episodes, timing):
+    np = self._np
+    start = time.time()
+    summary = (self.evaluate() if self.config['eval_episodes'] > 0
+               else self._common.summarize_episodes([]))
+    timing['eval'] += time.time() - start
+    counts = [c for c in self.env.env_method('get_curriculum_success_count')
+              if c is not None]
+    nan = float('nan')
+    busy = timing['rollout'] + timing['update']
+    row = dict(
+        step=step,
+        train_episodes=len(episodes),
+        train_mean_reward=(np.mean([e['r'] for e in episodes])
+                           if episodes else nan),
+        train_success_rate=(np.mean([e['success'] for e in episodes])
+                            if episodes else nan),
+        train_mean_length=(np.mean([e['l'] for e in episodes])
+                           if episodes else nan),
+        eval_episodes=summary['episodes'],
+        eval_success_rate=summary['success_rate'],
+        eval_mean_reward=summary['mean_reward'],
+        eval_mean_length=summary['mean_length'],
+        eval_mean_time_to_success_s=summary['mean_time_to_success_s'],
+        curriculum_successes=float(np.mean(counts)) if counts else nan,
+        steps_per_second=(timing['steps'] / busy if busy > 0 else nan),
+        rollout_seconds=timing['rollout'],
+        update_seconds=timing['update'],
+        eval_seconds=timing['eval'],
+        wall_seconds=self.wall_seconds)
+    self._common.append_metrics(self.metrics_path, row)
+    for key, value in row.items():
+      if key != 'step' and np.isfinite(value):
+        self.writer.add_scalar(f'dexdlo/{key}', value, step)
+    self.writer.flush()
+    self.last_row_step = step
+    print(f'step {step}: eval success {row["eval_success_rate"]:.2f}, '
+          f'eval reward {row["eval_mean_reward"]:.1f}, train reward '
+          f'{row["train_mean_reward"]:.1f} over {len(episodes)} episodes, '
+          f'{row["steps_per_second"]:.0f} steps/s', flush=True)
+
+  def checkpoint(self, step):
+    state = dict(format=self._common.CHECKPOINT_FORMAT, step=step,
+                 config=self.config, last_row_step=self.last_row_step,
+                 wall_seconds=self.wall_seconds, rng=self._rng_state())
+    path = self._common.save_checkpoint(
+        self.model, state, self.logdir, step,
+        keep=self.config['keep_checkpoints'])
+    self.last_checkpoint_step = step
+    return path
+
+  def train(self):
+    remaining = self.config['total_steps'] - self.model.num_timesteps
+    if remaining <= 0:
+      print(f'{self.logdir} is already at step {self.model.num_timesteps} '
+            f'>= --total_steps={self.config["total_steps"]}.')
+    else:
+      self.model.learn(
+          total_timesteps=remaining, reset_num_timesteps=False,
+          callback=_callback(self), progress_bar=self.config['progress_bar'])
+    self.writer.close()
+    self.env.close()
+    self.eval_env.close()
+    if self.config['plot']:
+      from agents import plot  # pylint: disable=g-import-not-at-top
+      output = os.path.join(self.logdir, self._common.CURVES_PNG)
+      plot.plot_runs([self.logdir], output,
+                     title=f'{self.config["task"]} (seed {self.config["seed"]})')
+      print(f'Curves: {output}')
+
+
+def _callback(trainer):
+  """The SB3 callback that times, logs, evaluates and checkpoints."""
+  from stable_baselines3.common import callbacks  # pylint: disable=g-import-not-at-top
+
+  class TrainingCallback(callbacks.BaseCallback):
+    """Work between PPO iterations, when the policy has just been updated."""
+
+    def _on_training_start(self):
+      self._episodes = []
+      self._timing = dict(rollout=0.0, update=0.0, eval=0.0, steps=0)
+      self._rollout_end = None
+      self._rollout_start = None
+      self._steps_at_rollout_start = self.num_timesteps
+
+    def _on_rollout_start(self):
+      now = time.time()
+      if self._rollout_end is not None:
+        self._timing['update'] += now - self._rollout_end
+        trainer.wall_seconds += now - self._rollout_end
+        for key, value in self.model.logger.name_to_value.items():
+          if key.startswith('train/'):
+            trainer.writer.add_scalar(key, value, self.num_timesteps)
+      self._between_iterations(final=False)
+      self._rollout_start = time.time()
+      self._steps_at_rollout_start = self.num_timesteps
+
+    def _on_step(self):
+      for done, info in zip(self.locals['dones'], self.locals['infos']):
+        if done and 'episode' in info:
+          self._episodes.append(dict(r=info['episode']['r'],
+                                     l=info['episode']['l'],
+                                     success=bool(info.get('is_success'))))
+      return True
+
+    def _on_rollout_end(self):
+      self._rollout_end = time.time()
+      self._timing['rollout'] += self._rollout_end - self._rollout_start
+      trainer.wall_seconds += self._rollout_end - self._rollout_start
+      self._timing['steps'] += self.num_timesteps - self._steps_at_rollout_start
+
+    def _on_training_end(self):
+      now = time.time()
+      if self._rollout_end is not None:
+        self._timing['update'] += now - self._rollout_end
+        trainer.wall_seconds += now - self._rollout_end
+      self._between_iterations(final=True)
+
+    def _between_iterations(self, final):
+      step = self.num_timesteps
+      every = trainer.config['eval_every']
+      last = trainer.last_row_step
+      if last is None or (step // every > last // every) or (
+          final and step > last):
+        trainer.log_row(step, self._episodes, self._timing)
+        self._episodes = []
+        self._timing = dict(rollout=0.0, update=0.0, eval=0.0, steps=0)
+      every = trainer.config['checkpoint_every']
+      last = trainer.last_checkpoint_step
+      if step > last and (step // every > last // every or final):
+        trainer.checkpoint(step)
+
+  return TrainingCallback()
+
+
+def _config_from_flags():
+  from agents import common  # pylint: disable=g-import-not-at-top
+  task_kwargs = common.parse_task_kwargs(_TASK_KWARGS.value)
+  common.check_task(_TASK.value, task_kwargs)
+  return dict(
+      task=_TASK.value, task_kwargs=task_kwargs,
+      total_steps=_TOTAL_STEPS.value, seed=_SEED.value,
+      n_envs=_N_ENVS.value,
+      logdir=_LOGDIR.value or os.path.join(
+          'runs', _TASK.value, f'seed_{_SEED.value}'),
+      eval_every=_EVAL_EVERY.value, eval_episodes=_EVAL_EPISODES.value,
+      checkpoint_every=_CHECKPOINT_EVERY.value,
+      keep_checkpoints=_KEEP_CHECKPOINTS.value, resume=_RESUME.value,
+      max_episode_steps=_MAX_EPISODE_STEPS.value,
+      ppo_kwargs=ppo_kwargs_from_flags(), device=_DEVICE.value,
+      progress_bar=_PROGRESS_BAR.value, plot=_PLOT.value)
+
+
+def main(argv):
+  if len(argv) > 1:
+    sys.exit(f'Unexpected arguments {argv[1:]}; every option is a --flag '
+             f'(see --help).')
+  from agents import common  # pylint: disable=g-import-not-at-top
+  try:
+    config = _config_from_flags()
+    if (config['ppo_kwargs'].get('batch_size', 64)
+        > config['ppo_kwargs'].get('n_steps', 2048) * config['n_envs']):
+      raise common.UsageError(
+          '--ppo_batch_size must be at most --ppo_n_steps * --n_envs.')
+    trainer = Trainer(config)
+  except common.UsageError as error:
+    sys.exit(f'Error: {error}')
+  trainer.train()
+
+
+if __name__ == '__main__':
+  flags.mark_flag_as_required('task')
+  app.run(main)
