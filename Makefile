@@ -30,9 +30,12 @@ test: setup
 test-long: setup
 	$(PY) -m pytest -q -m long tests
 
+# A short run with the paper's PPO settings (1e6 steps is --total_steps's
+# default); --resume makes a second `make demo` reuse the finished run.
 demo: setup
-	$(PY) -m agents.train --task=$(TASK) --total_steps=20000 --logdir=$(DEMO_DIR)
+	$(PY) -m agents.train --task=$(TASK) --total_steps=20000 --eval_episodes=2 --logdir=$(DEMO_DIR) --resume
 	$(PY) -m agents.evaluate --checkpoint=$(DEMO_DIR) --episodes=5 --output=$(DEMO_DIR)/eval.json --video=$(DEMO_DIR)/eval.mp4
+	@echo "Training curves: $(DEMO_DIR)/curves.png
 
 benchmark: setup
 	$(PY) -m agents.benchmark

@@ -264,7 +264,8 @@ def truncate_metrics(path, max_step):
     return
   with open(path, newline='') as file:
     rows = list(csv.DictReader(file))
-  kept = [row for row in rows if float(row['step']) <= max_step]
+  kept = [row for row in rows
+          if None not in row.values() and float(row['step']) <= max_step]
   temporary = path + '.tmp'
   with open(temporary, 'w', newline='') as file:
     writer = csv.DictWriter(file, fieldnames=METRICS_COLUMNS)

@@ -68,6 +68,8 @@ def evaluate_checkpoint(path, episodes, seed, initial_successes=None,
   import stable_baselines3
   from agents import common
   # pylint: enable=g-import-not-at-top
+  import torch  # pylint: disable=g-import-not-at-top
+  torch.set_num_threads(1)  # Batch-1 inference: one thread is fastest.
   state = common.load_training_state(path)
   config = state['config']
   task_kwargs, used_successes = _task_kwargs(config, initial_successes)

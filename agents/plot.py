@@ -60,7 +60,7 @@ def plot_runs(logdirs, output, title=None):
       warnings.simplefilter('ignore', RuntimeWarning)
       mean = np.nanmean(values, axis=0)
       std = np.nanstd(values, axis=0)
-    axis.plot(steps, mean, color=color, label=label)
+    axis.plot(steps, mean, color=color, label=label, marker='.')
     axis.fill_between(steps, mean - std, mean + std, color=color, alpha=0.25,
                       linewidth=0)
     axis.set_ylabel(label, color=color)

@@ -79,6 +79,11 @@ _DEVICE = flags.DEFINE_string('device', 'auto', 'torch device (SB3 default: '
                               'auto).')
 _PROGRESS_BAR = flags.DEFINE_bool('progress_bar', True,
                                   'Show a progress bar (tqdm + rich).')
+_TORCH_THREADS = flags.DEFINE_integer(
+    'torch_threads', 1, 'torch CPU threads (0: torch\'s default, one per '
+    'core). 1 matches the paper\'s single core; on a shared machine more '
+    'threads than free cores slow the update down many times over.',
+    lower_bound=0)
 _PLOT = flags.DEFINE_bool('plot', True, 'Write curves.png at the end.')
 
 NET_ARCH = (1024, 512, 128)  # hidden units (paper Sec. "DexDLO Framework").
@@ -123,6 +128,8 @@ class Trainer:
     from agents import common
     # pylint: enable=g-import-not-at-top
     self._np, self._torch, self._common = np, torch, common
+    if config['torch_threads']:
+      torch.set_num_threads(config['torch_threads'])
     self.config = config
     self.logdir = config['logdir']
     os.makedirs(self.logdir, exist_ok=True)
@@ -391,7 +398,8 @@ def _config_from_flags():
       keep_checkpoints=_KEEP_CHECKPOINTS.value, resume=_RESUME.value,
       max_episode_steps=_MAX_EPISODE_STEPS.value,
       ppo_kwargs=ppo_kwargs_from_flags(), device=_DEVICE.value,
-      progress_bar=_PROGRESS_BAR.value, plot=_PLOT.value)
+      progress_bar=_PROGRESS_BAR.value, torch_threads=_TORCH_THREADS.value,
+      plot=_PLOT.value)
 
 
 def main(argv):

@@ -1,0 +1,218 @@
+"""The binaries end to end: train, kill and resume, evaluate, plot, bad flags.
+
+Runs are tiny (hundreds of steps, short episodes via the documented
+deviation flags) so the file stays within a few minutes on 2 cores.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+
+import numpy as np
+import pytest
+
+from agents import common
+from agents import plot
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROLLOUT = 128  # --ppo_n_steps with one env: steps per PPO iteration.
+FAST = ('--task=grab_right', f'--ppo_n_steps={ROLLOUT}', '--ppo_batch_size=64',
+        '--ppo_n_epochs=1', f'--eval_every={ROLLOUT}', '--eval_episodes=1',
+        '--max_episode_steps=40', f'--checkpoint_every={ROLLOUT}',
+        '--progress_bar=false')
+
+
+def _env():
+  env = dict(os.environ)
+  env['PYTHONPATH'] = REPO + os.pathsep + env.get('PYTHONPATH', '')
+  return env
+
+
+def _run(module, *args, timeout=240):
+  return subprocess.run([sys.executable, '-m', module, *args], cwd=REPO,
+                        env=_env(), capture_output=True, text=True,
+                        timeout=timeout, check=False)
+
+
+def _steps(logdir):
+  return [int(r['step']) for r in common.read_metrics(
+      os.path.join(logdir, common.METRICS_CSV))]
+
+
+@pytest.fixture(name='trained', scope='module')
+def fixture_trained(tmp_path_factory):
+  logdir = str(tmp_path_factory.mktemp('run') / 'grab_right')
+  result = _run('agents.train', *FAST, f'--total_steps={3 * ROLLOUT}',
+                f'--logdir={logdir}')
+  assert result.returncode == 0, result.stderr[-3000:]
+  return logdir, result
+
+
+def test_training_writes_checkpoint_logs_and_plot(trained):
+  logdir, _ = trained
+  assert _steps(logdir) == [0, ROLLOUT, 2 * ROLLOUT, 3 * ROLLOUT]
+  rows = common.read_metrics(os.path.join(logdir, common.METRICS_CSV))
+  assert all(0.0 <= r['eval_success_rate'] <= 1.0 for r in rows)
+  assert all(r['train_episodes'] >= 1 for r in rows[1:])  # 40-step episodes.
+  assert all(r['steps_per_second'] > 0 for r in rows[1:])
+  checkpoints = common.list_checkpoints(logdir)
+  assert checkpoints[-1][0] == 3 * ROLLOUT
+  assert len(checkpoints) == 2  # --keep_checkpoints default.
+  path = checkpoints[-1][1]
+  state = common.load_training_state(path)
+  assert state['step'] == 3 * ROLLOUT
+  assert state['config']['task'] == 'grab_right'
+  with zipfile.ZipFile(path) as archive:
+    assert 'policy.optimizer.pth' in archive.namelist()
+  from stable_baselines3 import PPO  # pylint: disable=g-import-not-at-top
+  model = PPO.load(path, device='cpu')
+  assert model.num_timesteps == 3 * ROLLOUT
+  assert model.observation_space.shape == (1572,)
+  # The paper's network: 1024-512-128 ReLU for the policy and the value.
+  linear = [m.out_features for m in model.policy.mlp_extractor.policy_net
+            if hasattr(m, 'out_features')]
+  assert linear == [1024, 512, 128]
+  assert 'ReLU' in repr(model.policy.mlp_extractor.value_net)
+  events = os.listdir(os.path.join(logdir, 'tensorboard'))
+  assert any(name.startswith('events.') for name in events)
+  with open(os.path.join(logdir, common.CURVES_PNG), 'rb') as file:
+    assert file.read(8) == b'\x89PNG\r\n\x1a\n'
+  assert not any(name.endswith('.tmp') for name in os.listdir(
+      common.checkpoint_dir(logdir)))
+
+
+def test_resume_after_kill_continues_the_step_count(tmp_path):
+  logdir = str(tmp_path / 'run')
+  total = 4 * ROLLOUT
+  args = (*FAST, f'--total_steps={total}', f'--logdir={logdir}')
+  process = subprocess.Popen(
+      [sys.executable, '-m', 'agents.train', *args], cwd=REPO, env=_env(),
+      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+  deadline = time.time() + 180
+  try:
+    while not common.list_checkpoints(logdir):
+      assert process.poll() is None, 'training ended before a checkpoint'
+      assert time.time() < deadline, 'no checkpoint within 180 s'
+      time.sleep(0.05)
+  finally:
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+  killed_at = common.list_checkpoints(logdir)[-1][0]
+  assert killed_at < total
+  result = _run('agents.train', *args, '--resume')
+  assert result.returncode == 0, result.stderr[-3000:]
+  assert f'from step {killed_at}' in result.stdout
+  assert _steps(logdir) == list(range(0, total + 1, ROLLOUT))
+  assert common.list_checkpoints(logdir)[-1][0] == total
+  # Resuming a finished run trains nothing and keeps the log.
+  again = _run('agents.train', *args, '--resume')
+  assert again.returncode == 0, again.stderr[-3000:]
+  assert 'already at step' in again.stdout
+  assert _steps(logdir) == list(range(0, total + 1, ROLLOUT))
+
+
+def test_evaluate_reads_a_checkpoint_and_writes_json(trained, tmp_path):
+  logdir, _ = trained
+  outputs = []
+  for name in ('a.json', 'b.json'):
+    output = str(tmp_path / name)
+    result = _run('agents.evaluate', f'--checkpoint={logdir}',
+                  '--episodes=2', '--max_episode_steps=25',
+                  f'--output={output}')
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert 'success rate' in result.stdout and 'grab_right' in result.stdout
+    with open(output) as file:
+      outputs.append(json.load(file)['results'])
+  (summary,) = outputs[0]
+  assert summary['task'] == 'grab_right'
+  assert summary['step'] == 3 * ROLLOUT
+  assert summary['episodes'] == 2
+  assert 0.0 <= summary['success_rate'] <= 1.0
+  assert all(e['length'] <= 25 for e in summary['per_episode'])
+  assert np.isclose(summary['mean_reward'],
+                    np.mean([e['reward'] for e in summary['per_episode']]))
+  assert outputs[0] == outputs[1]  # Deterministic policy, seeded env.
+
+
+def test_checkpoint_write_is_atomic(tmp_path):
+  """A write interrupted before its rename leaves the previous checkpoint
+  intact and is invisible to `list_checkpoints`."""
+
+  class FakeModel:
+
+    def __init__(self, payload):
+      self.payload = payload
+
+    def save(self, buffer):
+      with zipfile.ZipFile(buffer, 'w') as archive:
+        archive.writestr('data', self.payload)
+
+  logdir = str(tmp_path)
+  state = dict(format=common.CHECKPOINT_FORMAT, step=10)
+  common.save_checkpoint(FakeModel('first'), state, logdir, 10)
+  original_replace = os.replace
+
+  def killed(*args):
+    raise KeyboardInterrupt('killed before the rename')
+
+  os.replace = killed
+  try:
+    with pytest.raises(KeyboardInterrupt):
+      common.save_checkpoint(FakeModel('second'), dict(state, step=20),
+                             logdir, 20)
+  finally:
+    os.replace = original_replace
+  assert [s for s, _ in common.list_checkpoints(logdir)] == [10]
+  assert common.load_training_state(
+      common.resolve_checkpoint(logdir))['step'] == 10
+  common.remove_temporary_checkpoints(logdir)
+  assert os.listdir(common.checkpoint_dir(logdir)) == ['ckpt_0000000010.zip']
+
+
+def test_plot_over_seeds_aligns_steps(tmp_path):
+  logdirs = []
+  for seed, scale in enumerate((1.0, 3.0)):
+    logdir = str(tmp_path / f'seed_{seed}')
+    os.makedirs(logdir)
+    for step in (0, 100, 200) + ((300,) if seed else ()):
+      common.append_metrics(os.path.join(logdir, common.METRICS_CSV), dict(
+          step=step, eval_success_rate=scale * step / 1000,
+          train_mean_reward=scale * step))
+    logdirs.append(logdir)
+  steps, values = plot._aligned(logdirs, 'train_mean_reward')  # pylint: disable=protected-access
+  np.testing.assert_array_equal(steps, [0, 100, 200])
+  np.testing.assert_array_equal(values, [[0, 100, 200], [0, 300, 600]])
+  output = str(tmp_path / 'curves.png')
+  plot.plot_runs(logdirs, output)
+  assert os.path.getsize(output) > 1000
+
+
+@pytest.mark.parametrize('module,args,message', [
+    ('agents.train', ('--task=nope',), 'value should be one of'),
+    ('agents.train', ('--task=pull', '--n_envs=0'), 'n_envs'),
+    ('agents.train', ('--task=pull', '--total_steps=-5'), 'total_steps'),
+    ('agents.train', ('--task=pull', '--task_kwargs={bad'), 'JSON object'),
+    ('agents.train', ('--task=pull', '--task_kwargs={"bogus": 1}'),
+     'does not accept'),
+    ('agents.train', ('--total_steps=10',), '--task'),
+    ('agents.evaluate', ('--checkpoint=/nonexistent/run',), 'neither'),
+])
+def test_bad_flags_exit_with_a_clear_message(module, args, message, tmp_path):
+  result = _run(module, *args, f'--logdir={tmp_path}' if module ==
+                'agents.train' else '--episodes=1', timeout=120)
+  assert result.returncode != 0
+  assert message in result.stdout + result.stderr
+  assert 'Traceback' not in result.stderr
+
+
+def test_existing_run_needs_resume(trained):
+  logdir, _ = trained
+  result = _run('agents.train', *FAST, '--total_steps=256',
+                f'--logdir={logdir}')
+  assert result.returncode != 0
+  assert '--resume' in result.stderr
+  assert 'Traceback' not in result.stderr
