@@ -220,3 +220,20 @@ def test_make_passes_task_kwargs_through():
     gymnasium.make('dexdlo_suite/Pull-v0', task_kwargs={'bogus': 1})
   with pytest.raises(ValueError, match='valid tasks'):
     gym_env.gym_id('nope')
+
+
+def test_curriculum_state_hook_is_optional_and_round_trips(env):
+  """Without a curriculum nothing is reported; with one (the randomization
+  branch's `task.curriculum_state`), its success count reaches `info` and
+  the state can be read and restored for checkpoints."""
+  _, info = env.reset(seed=0)
+  assert 'curriculum_successes' not in info
+  assert env.get_curriculum_state() is None
+  assert env.set_curriculum_state({'successes': 3}) is False
+  env.task.curriculum_state = {'successes': 12}
+  _, info = env.reset(seed=0)
+  assert info['curriculum_successes'] == 12
+  assert env.set_curriculum_state({'successes': 40}) is True
+  assert env.get_curriculum_success_count() == 40
+  _, _, _, _, info = env.step(np.zeros(20))
+  assert info['curriculum_successes'] == 40

@@ -138,6 +138,32 @@ def test_evaluate_reads_a_checkpoint_and_writes_json(trained, tmp_path):
   assert outputs[0] == outputs[1]  # Deterministic policy, seeded env.
 
 
+def test_evaluate_initial_successes_is_passed_or_noted(trained, tmp_path):
+  logdir, _ = trained
+  output = str(tmp_path / 'eval.json')
+  result = _run('agents.evaluate', f'--checkpoint={logdir}', '--episodes=1',
+                '--max_episode_steps=5', '--initial_successes=1000',
+                f'--output={output}')
+  assert result.returncode == 0, result.stderr[-3000:]
+  with open(output) as file:
+    (summary,) = json.load(file)['results']
+  if summary['initial_successes'] is None:  # The task has no curriculum.
+    assert 'does not take initial_successes' in result.stdout
+  else:
+    assert summary['initial_successes'] == 1000
+    assert summary['task_kwargs']['initial_successes'] == 1000
+
+
+def test_parallel_envs_train(tmp_path):
+  logdir = str(tmp_path / 'run')
+  result = _run('agents.train', *FAST, '--n_envs=2', '--ppo_n_steps=64',
+                f'--total_steps={2 * ROLLOUT}', f'--logdir={logdir}')
+  assert result.returncode == 0, result.stderr[-3000:]
+  assert _steps(logdir) == [0, ROLLOUT, 2 * ROLLOUT]
+  assert common.load_training_state(common.resolve_checkpoint(logdir))[
+      'config']['n_envs'] == 2
+
+
 def test_checkpoint_write_is_atomic(tmp_path):
   """A write interrupted before its rename leaves the previous checkpoint
   intact and is invisible to `list_checkpoints`."""
