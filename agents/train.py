@@ -413,10 +413,27 @@ def main(argv):
         > config['ppo_kwargs'].get('n_steps', 2048) * config['n_envs']):
       raise common.UsageError(
           '--ppo_batch_size must be at most --ppo_n_steps * --n_envs.')
+    _check_device(config['device'])
     trainer = Trainer(config)
   except common.UsageError as error:
     sys.exit(f'Error: {error}')
-  trainer.train()
+  try:
+    trainer.train()
+  except KeyboardInterrupt:
+    found = common.list_checkpoints(config['logdir'])
+    sys.exit(f'Interrupted. Newest checkpoint: '
+             f'{found[-1][1] if found else "none"}; continue with the same '
+             f'flags and --resume.')
+
+
+def _check_device(device):
+  import torch  # pylint: disable=g-import-not-at-top
+  from agents import common  # pylint: disable=g-import-not-at-top
+  try:
+    torch.device(device if device != 'auto' else 'cpu')
+  except RuntimeError as error:
+    raise common.UsageError(f'--device={device!r} is not a torch device '
+                            f'(e.g. auto, cpu, cuda): {error}') from None
 
 
 if __name__ == '__main__':

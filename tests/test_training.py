@@ -225,6 +225,7 @@ def test_plot_over_seeds_aligns_steps(tmp_path):
     ('agents.train', ('--task=pull', '--task_kwargs={"bogus": 1}'),
      'does not accept'),
     ('agents.train', ('--total_steps=10',), '--task'),
+    ('agents.train', ('--task=pull', '--device=bogus'), 'not a torch device'),
     ('agents.evaluate', ('--checkpoint=/nonexistent/run',), 'neither'),
 ])
 def test_bad_flags_exit_with_a_clear_message(module, args, message, tmp_path):
