@@ -1,1 +1,1 @@
-"""Command-line programs of dexdlo_suite: training, evaluation, rendering."""
+"""Binaries (absl flags): train, evaluate, plot, render and benchmark."""
