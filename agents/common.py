@@ -283,3 +283,13 @@ def append_metrics(path, row):
     writer.writerow({k: row.get(k, math.nan) for k in METRICS_COLUMNS})
     file.flush()
     os.fsync(file.fileno())
+
+
+def policy_from_checkpoint(path, dm_env):
+  """A `TimeStep -> joint targets` callable running a PPO checkpoint on a
+  DexDLO composer environment (deterministic actions, the adapter's frame
+  stack and action scaling). `path`: a checkpoint file or a log directory."""
+  import stable_baselines3  # pylint: disable=g-import-not-at-top
+  model = stable_baselines3.PPO.load(resolve_checkpoint(path), device='cpu')
+  return gym_env.DmEnvPolicy(
+      dm_env, lambda o: model.predict(o, deterministic=True)[0])

@@ -46,19 +46,11 @@ _VIDEO = flags.DEFINE_string(
 
 
 def _task_kwargs(config, initial_successes):
-  """The training kwargs, plus initial_successes when asked and supported."""
-  from agents import common  # pylint: disable=g-import-not-at-top
+  """The training kwargs, with `initial_successes` when one is asked for."""
   kwargs = dict(config['task_kwargs'])
   if initial_successes is None:
     return kwargs, None
-  candidate = dict(kwargs, initial_successes=initial_successes)
-  try:
-    common.check_task(config['task'], candidate)
-  except common.UsageError as error:
-    print(f'Note: task {config["task"]!r} does not take initial_successes '
-          f'({error}); evaluating at its default randomization.')
-    return kwargs, None
-  return candidate, initial_successes
+  return dict(kwargs, initial_successes=initial_successes), initial_successes
 
 
 def evaluate_checkpoint(path, episodes, seed, initial_successes=None,
@@ -89,14 +81,9 @@ def evaluate_checkpoint(path, episodes, seed, initial_successes=None,
   return summary, model, config, task_kwargs
 
 
-def save_video(path, model, config, task_kwargs, seed):
-  """The first evaluation episode (same seed) as a video, if rendering is
-  available in this version of the suite."""
-  try:
-    from dexdlo_suite import rendering  # pylint: disable=g-import-not-at-top
-  except ImportError as error:
-    print(f'No video: dexdlo_suite.rendering is not available ({error}).')
-    return None
+def save_video(path, model, config, task_kwargs, seed, max_steps=None):
+  """The first evaluation episode (same seed) as an MP4."""
+  from dexdlo_suite import rendering  # pylint: disable=g-import-not-at-top
   import numpy as np  # pylint: disable=g-import-not-at-top
   from dexdlo_suite import gym_env  # pylint: disable=g-import-not-at-top
   from dexdlo_suite import suite  # pylint: disable=g-import-not-at-top
@@ -108,7 +95,8 @@ def save_video(path, model, config, task_kwargs, seed):
       dm_env, lambda o: model.predict(o, deterministic=True)[0])
   info = rendering.render_episode_video(
       dm_env, policy, path, camera='front', width=480, height=480, fps=30,
-      shadows=False)
+      shadows=False, max_steps=max_steps)
+  dm_env.close()
   print(f'Video: {path} ({info})')
   return info
 
@@ -133,6 +121,13 @@ def format_table(summaries):
 def main(argv):
   if len(argv) > 1:
     sys.exit(f'Unexpected arguments {argv[1:]}.')
+  if _VIDEO.value:
+    # MUJOCO_GL must be chosen before anything imports mujoco.
+    from dexdlo_suite import rendering  # pylint: disable=g-import-not-at-top
+    try:
+      rendering.select_backend()
+    except rendering.RenderBackendError as error:
+      sys.exit(f'Error: --video needs offscreen rendering: {error}')
   from agents import common  # pylint: disable=g-import-not-at-top
   try:
     paths = [common.resolve_checkpoint(p) for p in _CHECKPOINT.value]
@@ -148,7 +143,7 @@ def main(argv):
     summaries.append(summary)
     if index == 0 and _VIDEO.value:
       summary['video'] = save_video(_VIDEO.value, model, config, task_kwargs,
-                                    _SEED.value)
+                                    _SEED.value, summary['max_episode_steps'])
   print(format_table(summaries))
   if _OUTPUT.value:
     os.makedirs(os.path.dirname(os.path.abspath(_OUTPUT.value)),

@@ -99,21 +99,11 @@ def make_policy(name, env, seed):
     return rendering.hold_initial_targets(env)
   if name == 'random':
     return rendering.uniform_random_policy(env, seed)
+  from agents import common  # pylint: disable=g-import-not-at-top
   try:
-    from dexdlo_suite import gym_env  # pylint: disable=g-import-not-at-top
-  except ImportError as error:
-    raise app.UsageError(
-        f'--policy={name!r} is a checkpoint, and running one needs the '
-        'Gymnasium adapter dexdlo_suite.gym_env (the training issue), which '
-        f'cannot be imported here ({error}). Use --policy=zero or '
-        '--policy=random.') from error
-  loader = getattr(gym_env, 'policy_from_checkpoint', None)
-  if loader is None:
-    raise app.UsageError(
-        'dexdlo_suite.gym_env has no policy_from_checkpoint(path, env), '
-        'which turns a checkpoint into a TimeStep -> action callable; '
-        'use --policy=zero or --policy=random.')
-  return loader(name, env)
+    return common.policy_from_checkpoint(name, env)
+  except common.UsageError as error:
+    raise app.UsageError(f'--policy={name!r}: {error}') from error
 
 
 def benchmark(env, backend):

@@ -34,13 +34,13 @@ Layers, inside out:
      `curriculum_successes`.
 """
 
-import numbers
 
 import gymnasium
 from gymnasium import spaces
 import numpy as np
 import shimmy
 
+from dexdlo_suite import randomization
 from dexdlo_suite import suite
 from dexdlo_suite.tasks import base as tasks_base
 
@@ -121,35 +121,22 @@ class FrameStack:
 
 
 def curriculum_state(task):
-  """The task's curriculum state, or None if the task has none."""
-  return getattr(task, 'curriculum_state', None)
+  """The task's curriculum state as a JSON-safe dict, or None."""
+  state = getattr(task, 'curriculum_state', None)
+  return None if state is None else state.to_dict()
 
 
 def set_curriculum_state(task, state):
-  """Restores a state from `curriculum_state`; False if unsupported."""
+  """Restores a dict from `curriculum_state`; False if unsupported."""
   if state is None or not hasattr(task, 'curriculum_state'):
     return False
-  setter = getattr(task, 'set_curriculum_state', None)
-  if callable(setter):
-    setter(state)
-  else:
-    task.curriculum_state = state
+  task.curriculum_state = randomization.CurriculumState.from_dict(state)
   return True
 
 
 def curriculum_success_count(task):
   """The success count driving the task's curriculum, or None."""
-  state = curriculum_state(task)
-  if state is None:
-    return None
-  if isinstance(state, numbers.Number):
-    return float(state)
-  for key in ('successes', 'success_count', 'num_successes'):
-    value = (state.get(key) if isinstance(state, dict)
-             else getattr(state, key, None))
-    if isinstance(value, numbers.Number):
-      return float(value)
-  return None
+  return getattr(task, 'successes', None)
 
 
 class DexDLOEnv(gymnasium.Env):

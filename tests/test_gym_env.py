@@ -2,6 +2,7 @@
 seeding, registration and the Gymnasium / SB3 environment checkers."""
 
 import dataclasses
+import json
 import warnings
 
 import gymnasium
@@ -213,8 +214,8 @@ def test_registered_ids_pass_the_env_checkers(task):
 
 def test_make_passes_task_kwargs_through():
   env = gymnasium.make('dexdlo_suite/GrabRight-v0',
-                       task_kwargs={'reach_gating': False})
-  assert env.unwrapped.task._reach_gating is False  # pylint: disable=protected-access
+                       task_kwargs={'reward_ablations': ['no_disabled']})
+  assert env.unwrapped.task.reward_ablations == ('no_disabled',)
   env.close()
   with pytest.raises(TypeError, match='bogus'):
     gymnasium.make('dexdlo_suite/Pull-v0', task_kwargs={'bogus': 1})
@@ -222,18 +223,17 @@ def test_make_passes_task_kwargs_through():
     gym_env.gym_id('nope')
 
 
-def test_curriculum_state_hook_is_optional_and_round_trips(env):
-  """Without a curriculum nothing is reported; with one (the randomization
-  branch's `task.curriculum_state`), its success count reaches `info` and
-  the state can be read and restored for checkpoints."""
+def test_curriculum_state_reaches_info_and_round_trips(env):
+  """The task's success count reaches `info`, and its curriculum state is
+  read and restored as a JSON-safe dict (what checkpoints store)."""
   _, info = env.reset(seed=0)
-  assert 'curriculum_successes' not in info
-  assert env.get_curriculum_state() is None
-  assert env.set_curriculum_state({'successes': 3}) is False
-  env.task.curriculum_state = {'successes': 12}
-  _, info = env.reset(seed=0)
-  assert info['curriculum_successes'] == 12
+  assert info['curriculum_successes'] == 0
+  state = env.get_curriculum_state()
+  assert state == {'successes': 0}
+  assert json.loads(json.dumps(state)) == state
   assert env.set_curriculum_state({'successes': 40}) is True
   assert env.get_curriculum_success_count() == 40
+  _, info = env.reset(seed=0)
+  assert info['curriculum_successes'] == 40
   _, _, _, _, info = env.step(np.zeros(20))
   assert info['curriculum_successes'] == 40

@@ -147,11 +147,8 @@ def test_evaluate_initial_successes_is_passed_or_noted(trained, tmp_path):
   assert result.returncode == 0, result.stderr[-3000:]
   with open(output) as file:
     (summary,) = json.load(file)['results']
-  if summary['initial_successes'] is None:  # The task has no curriculum.
-    assert 'does not take initial_successes' in result.stdout
-  else:
-    assert summary['initial_successes'] == 1000
-    assert summary['task_kwargs']['initial_successes'] == 1000
+  assert summary['initial_successes'] == 1000
+  assert summary['task_kwargs']['initial_successes'] == 1000
 
 
 def test_parallel_envs_train(tmp_path):
@@ -243,3 +240,32 @@ def test_existing_run_needs_resume(trained):
   assert result.returncode != 0
   assert '--resume' in result.stderr
   assert 'Traceback' not in result.stderr
+
+
+def test_evaluate_video_and_render_run_the_checkpoint(trained, tmp_path):
+  """`evaluate --video` records the first evaluation episode; `render
+  --policy=<checkpoint>` runs the same policy. Needs offscreen GL."""
+  from dexdlo_suite import rendering  # pylint: disable=g-import-not-at-top
+  try:
+    rendering.select_backend()
+  except rendering.RenderBackendError as error:
+    pytest.skip(f'no offscreen GL backend: {error}')
+  logdir, _ = trained
+  video = str(tmp_path / 'eval.mp4')
+  output = str(tmp_path / 'eval.json')
+  result = _run('agents.evaluate', f'--checkpoint={logdir}', '--episodes=1',
+                '--max_episode_steps=30', f'--output={output}',
+                f'--video={video}')
+  assert result.returncode == 0, result.stderr[-3000:]
+  with open(output) as file:
+    (summary,) = json.load(file)['results']
+  # 30 control steps at 30 fps: frames at steps 0, 4, 7, ..., 30.
+  assert summary['video']['frames'] == 10
+  assert summary['video']['steps'] == 30
+  assert summary['video']['return'] == pytest.approx(summary['mean_reward'])
+  assert os.path.getsize(video) > 0
+  rendered = str(tmp_path / 'render.mp4')
+  result = _run('agents.render', '--task=grab_right', f'--policy={logdir}',
+                '--max_steps=10', f'--output={rendered}')
+  assert result.returncode == 0, result.stderr[-3000:]
+  assert os.path.getsize(rendered) > 0
