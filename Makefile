@@ -35,7 +35,7 @@ test-long: setup
 demo: setup
 	$(PY) -m agents.train --task=$(TASK) --total_steps=20000 --eval_episodes=2 --logdir=$(DEMO_DIR) --resume
 	$(PY) -m agents.evaluate --checkpoint=$(DEMO_DIR) --episodes=5 --output=$(DEMO_DIR)/eval.json --video=$(DEMO_DIR)/eval.mp4
-	@echo "Training curves: $(DEMO_DIR)/curves.png
+	@echo "Training curves: $(DEMO_DIR)/curves.png  Video: $(DEMO_DIR)/eval.mp4  Table: $(DEMO_DIR)/eval.json"
 
 benchmark: setup
 	$(PY) -m agents.benchmark
