@@ -49,6 +49,16 @@ _UP = np.array([0.0, 0.0, 1.0])
 _EPSILON = 1e-12
 
 
+_NEXT = np.array([1, 2, 0])
+_PREVIOUS = np.array([2, 0, 1])
+
+
+def _cross(a, b):
+  """Row-wise cross product of (K, 3) arrays (np.cross is several times
+  slower on arrays this small)."""
+  return a[:, _NEXT] * b[:, _PREVIOUS] - a[:, _PREVIOUS] * b[:, _NEXT]
+
+
 def segment_triangle_intersections(points, triangles):
   """Which polyline segments cross which triangles.
 
@@ -61,23 +71,47 @@ def segment_triangle_intersections(points, triangles):
     (Moller-Trumbore, endpoints and edges included, coplanar pairs excluded).
   """
   points = np.asarray(points, dtype=float)
-  triangles = np.asarray(triangles, dtype=float)
-  origin = points[:-1, None, :]  # (S, 1, 3)
-  direction = (points[1:] - points[:-1])[:, None, :]  # (S, 1, 3)
-  v0 = triangles[None, :, 0]
-  edge1 = triangles[None, :, 1] - v0
-  edge2 = triangles[None, :, 2] - v0
-  p = np.cross(direction, edge2)
-  det = np.sum(edge1 * p, axis=-1)
+  return _segments_cross(points[:-1], points[1:] - points[:-1],
+                         np.asarray(triangles, dtype=float))
+
+
+def _segments_cross(origin, direction, triangles):
+  """(S, M) Moller-Trumbore: segments origin + [0, 1] direction, (S, 3)
+  each, against (M, 3, 3) triangles."""
+  # Moller-Trumbore with origin O and direction D per segment, vertex v0,
+  # edges e1, e2 and normal n = e1 x e2 per triangle, rewritten with the
+  # scalar triple product so that all (segment, triangle) products are one
+  # (S, 10) x (10, 4M) matrix product -- this runs every control step:
+  #   det   = e1 . (D x e2)        = -D . n
+  #   u det = (O - v0) . (D x e2)  = (O x D) . e2 - D . (e2 x v0)
+  #   v det = D . ((O - v0) x e1)  = -(O x D) . e1 - D . (v0 x e1)
+  #   t det = e2 . ((O - v0) x e1) = O . n - v0 . n
+  v0 = triangles[:, 0]
+  edge1 = triangles[:, 1] - v0
+  edge2 = triangles[:, 2] - v0
+  m = len(triangles)
+  crosses = _cross(np.concatenate([edge1, edge2, v0]),
+                   np.concatenate([edge2, v0, edge1]))
+  normal = crosses[:m]
+  # Rows: D (3), O x D (3), O (3), 1; columns: det, u det, v det, t det.
+  coefficients = np.zeros((10, 4 * m))
+  coefficients[0:3, :3 * m] = -crosses.T  # -n, -(e2 x v0), -(v0 x e1).
+  coefficients[3:6, m:2 * m] = edge2.T
+  coefficients[3:6, 2 * m:3 * m] = -edge1.T
+  coefficients[6:9, 3 * m:] = normal.T
+  coefficients[9, 3 * m:] = -np.sum(v0 * normal, axis=1)
+  segments = np.empty((len(origin), 10))
+  segments[:, 0:3] = direction
+  segments[:, 3:6] = _cross(origin, direction)
+  segments[:, 6:9] = origin
+  segments[:, 9] = 1.0
+  products = segments @ coefficients
+  det = products[:, :m]
   parallel = np.abs(det) < _EPSILON
-  inv_det = 1.0 / np.where(parallel, 1.0, det)
-  s = origin - v0
-  u = np.sum(s * p, axis=-1) * inv_det
-  q = np.cross(s, edge1)
-  v = np.sum(direction * q, axis=-1) * inv_det
-  t = np.sum(edge2 * q, axis=-1) * inv_det
-  return ((~parallel) & (u >= 0) & (v >= 0) & (u + v <= 1)
-          & (t >= 0) & (t <= 1))
+  uvt = (products[:, m:].reshape(-1, 3, m)
+         / np.where(parallel, 1.0, det)[:, None])
+  return ((~parallel) & (uvt.min(axis=1) >= 0)
+          & (uvt[:, 0] + uvt[:, 1] <= 1) & (uvt[:, 2] <= 1))
 
 
 def polyline_crosses(points, triangles):
@@ -97,11 +131,11 @@ def controlled_surface(thumb_chain, index_chain):
   if t.shape != (4, 3) or f.shape != (4, 3):
     raise ValueError('thumb_chain and index_chain must be (4, 3) arrays, got '
                      f'{t.shape} and {f.shape}.')
-  triangles = []
-  for k in range(3):
-    triangles.append((t[k], f[k], t[k + 1]))
-    triangles.append((t[k + 1], f[k], f[k + 1]))
-  return np.array(triangles)
+  # Rows k = 0, 1, 2 of (t_k, f_k, t_{k+1}) then of (t_{k+1}, f_k, f_{k+1}),
+  # interleaved.
+  first = np.stack([t[:3], f[:3], t[1:]], axis=1)
+  second = np.stack([t[1:], f[:3], f[1:]], axis=1)
+  return np.stack([first, second], axis=1).reshape(6, 3, 3)
 
 
 def disabled_surface(thumb_tip, wrist, base, height=DISABLED_SURFACE_HEIGHT):
@@ -122,3 +156,48 @@ def is_disabled(keypoints, thumb_tip, wrist, base,
   """1_disabled: the DLO crosses the thumb-wrist-base vertical surface."""
   return polyline_crosses(keypoints,
                           disabled_surface(thumb_tip, wrist, base, height))
+
+
+# Layout of the (10, 3) `surface_points` of `contact_states`: the thumb
+# chain t0..t3 (t3 = the thumb tip T), the index chain f0..f3, the wrist W
+# and the base B. Rows 10 and 11 are added: B + up and W + up.
+_T, _F, _W, _B, _B_UP, _W_UP = (0, 1, 2, 3), (4, 5, 6, 7), 8, 9, 10, 11
+_SURFACE_TRIANGLES = np.array(
+    [tri for k in range(3)
+     for tri in ((_T[k], _F[k], _T[k + 1]), (_T[k + 1], _F[k], _F[k + 1]))]
+    + [(_T[3], _W, _B), (_W, _B, _B_UP), (_W, _B_UP, _W_UP)])
+_NUM_CONTROLLED = 6
+
+
+def contact_states(keypoints, surface_points, height=DISABLED_SURFACE_HEIGHT):
+  """(1_controlled, 1_disabled) in one test of both surfaces.
+
+  The same answers as `is_controlled` and `is_disabled` (the triangles are
+  those of `controlled_surface` and `disabled_surface`), at a fraction of the
+  cost: the task calls this every control step. Only the DLO segments whose
+  bounding box meets the surfaces' bounding box are tested, so a DLO away
+  from the hand costs a handful of array operations.
+
+  Args:
+    keypoints: (n, 3) keypoints P_0 .. P_{n-1}.
+    surface_points: (10, 3): the thumb chain (4, proximal joint to tip), the
+      index chain (4, same), the wrist and the base.
+    height: of the disabled surface's curtain, m.
+  """
+  points = np.asarray(surface_points, dtype=float)
+  if points.shape != (10, 3):
+    raise ValueError('surface_points must be a (10, 3) array (thumb chain, '
+                     f'index chain, wrist, base), got {points.shape}.')
+  raised = points[[_B, _W]] + _UP * height
+  corners = np.concatenate([points, raised])
+  keypoints = np.asarray(keypoints, dtype=float)
+  start, end = keypoints[:-1], keypoints[1:]
+  near = np.flatnonzero(
+      np.all((np.maximum(start, end) >= corners.min(axis=0))
+             & (np.minimum(start, end) <= corners.max(axis=0)), axis=1))
+  if not len(near):
+    return False, False
+  crossed = _segments_cross(start[near], end[near] - start[near],
+                            corners[_SURFACE_TRIANGLES]).any(axis=0)
+  return (bool(crossed[:_NUM_CONTROLLED].any()),
+          bool(crossed[_NUM_CONTROLLED:].any()))

@@ -211,6 +211,9 @@ class DLOGoalTask(composer.Task):
     self._thumb_tip_id = site('thtip')
     self._wrist_id = site('wrist')
     self._base_id = site('base')
+    # The (10, 3) surface points of geometry.contact_states, in its order.
+    self._surface_point_ids = np.concatenate(
+        [self._thumb_ids, self._index_ids, [self._wrist_id, self._base_id]])
     ngeom = physics.model.ngeom
     self._dlo_geom_mask = np.zeros(ngeom, bool)
     self._dlo_geom_mask[bind(self._dlo.capsules).element_id] = True
@@ -382,11 +385,8 @@ class DLOGoalTask(composer.Task):
     site_xpos = physics.data.site_xpos
     keypoints = site_xpos[self._keypoint_ids]
     palm = site_xpos[self._palm_id].copy()
-    controlled = geometry.is_controlled(
-        keypoints, site_xpos[self._thumb_ids], site_xpos[self._index_ids])
-    disabled = geometry.is_disabled(
-        keypoints, site_xpos[self._thumb_tip_id], site_xpos[self._wrist_id],
-        site_xpos[self._base_id])
+    controlled, disabled = geometry.contact_states(
+        keypoints, site_xpos[self._surface_point_ids])
     return StepState(
         keypoints=keypoints,
         fingertips=site_xpos[self._fingertip_ids],

@@ -1,0 +1,1 @@
+"""Training, evaluation and benchmark binaries of dexdlo_suite."""

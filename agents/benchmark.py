@@ -1,0 +1,480 @@
+r"""Speed benchmark of the DexDLO tasks: where a control step's time goes.
+
+For each task, under uniformly random valid actions (joint targets drawn in
+the actuators' control ranges; the task then applies its 0.4 rad limit):
+
+- `env_steps_per_s`: control steps per second of `composer.Environment.step`
+  (resets excluded; they are timed on their own);
+- `physics_steps_per_s`: the physics ceiling, `mujoco.mj_step` x 5 substeps on
+  the very model the environment compiled, replayed from the states the
+  environment visited (qpos, qvel, act, ctrl, warm start), interleaved block
+  by block with the environment run so that both see the same machine load;
+- `overhead`: (env time - physics time) / physics time, everything that is not
+  physics (composer, observables, reward, contact-state tests);
+- `gym_steps_per_s`: the Gymnasium adapter with the 4-frame stack
+  (`dexdlo_suite.gym_env.make_env`; a minimal local adapter if that module is
+  missing, noted in the output);
+- `reset_ms` and `reset_recompile_ms`: `env.reset()` without and with a model
+  recompile (`recompile_mjcf_every_episode=True`);
+- `peak_rss_mb` (one environment in a fresh process) and `env_rss_mb` (the
+  same minus a process that only imported the libraries);
+- `vec_steps_per_s[n]` for `--n_envs` in SB3's SubprocVecEnv, and the scaling
+  ratio of the largest to one environment;
+- `split`: the share of a step spent in physics, observables, contact-state
+  tests, reward and termination, action handling and the rest of composer
+  (manual timers, in a separate run; `--profile` also prints cProfile's top
+  functions).
+
+  MENAGERIE_ROOT=/work/shared/menagerie MUJOCO_GL=egl PYTHONPATH=. \
+    python -m agents.benchmark --tasks=grab_right --steps=2000 \
+    --output=/tmp/benchmark.json
+
+Timings are wall-clock (`time.perf_counter`); on a shared machine they are
+noisy: compare figures from one run, and rerun on a quiet machine for
+absolute numbers.
+"""
+
+import collections
+import cProfile
+import functools
+import json
+import os
+import platform
+import pstats
+import subprocess
+import sys
+import time
+
+from absl import app
+from absl import flags
+import mujoco
+import numpy as np
+
+from dexdlo_suite import suite
+
+_TASKS = flags.DEFINE_list('tasks', list(suite.TASK_NAMES),
+                           f'Tasks to benchmark, from {suite.TASK_NAMES}.')
+_STEPS = flags.DEFINE_integer('steps', 1000, 'Control steps timed per task.',
+                              lower_bound=10)
+_BLOCK = flags.DEFINE_integer(
+    'block', 100, 'Control steps per interleaved environment/physics block.',
+    lower_bound=1)
+_N_ENVS = flags.DEFINE_list('n_envs', ['1', '2'],
+                            'SubprocVecEnv sizes to measure (empty: skip).')
+_VEC_STEPS = flags.DEFINE_integer(
+    'vec_steps', 300, 'Vector-env steps per SubprocVecEnv measurement.',
+    lower_bound=10)
+_RESETS = flags.DEFINE_integer('resets', 5, 'Resets timed per kind.',
+                               lower_bound=1)
+_SEED = flags.DEFINE_integer('seed', 0, 'Environment and action seed.')
+_MEMORY = flags.DEFINE_boolean('memory', True,
+                               'Measure peak memory in a fresh process.')
+_PROFILE = flags.DEFINE_boolean('profile', False,
+                                'Also print cProfile\'s top functions.')
+_PPO = flags.DEFINE_boolean(
+    'ppo', False, 'Also time one SB3 PPO iteration (2048 steps, paper '
+    'network) on the first task and project 1e6 steps.')
+_OUTPUT = flags.DEFINE_string('output', None, 'Where to write the JSON.')
+
+PHYSICS_SUBSTEPS = 5  # 10 ms control step / 2 ms physics step.
+PPO_TOTAL_STEPS = 1_000_000  # the paper's training length per run.
+PPO_N_STEPS = 2048  # SB3's default rollout length.
+PPO_NET_ARCH = (1024, 512, 128)  # paper Sec. "DexDLO Framework".
+
+
+def random_actions(action_spec, random_state, num):
+  return random_state.uniform(action_spec.minimum, action_spec.maximum,
+                              size=(num,) + action_spec.shape)
+
+
+def _snapshot(data):
+  return (data.qpos.copy(), data.qvel.copy(), data.act.copy(),
+          data.qacc_warmstart.copy())
+
+
+def _replay(model, data, snapshots):
+  """Seconds that mj_step x 5 takes from each (state, ctrl) snapshot."""
+  start = time.perf_counter()
+  for (qpos, qvel, act, warmstart), ctrl in snapshots:
+    data.qpos[:] = qpos
+    data.qvel[:] = qvel
+    data.act[:] = act
+    data.qacc_warmstart[:] = warmstart
+    data.ctrl[:] = ctrl
+    for _ in range(PHYSICS_SUBSTEPS):
+      mujoco.mj_step(model, data)
+  return time.perf_counter() - start
+
+
+def measure_steps(env, actions, block):
+  """Times env.step and the physics ceiling on the same states."""
+  env.reset()
+  env_seconds = physics_seconds = reset_seconds = 0.0
+  episodes = 0
+  replay_data = None
+  for begin in range(0, len(actions), block):
+    snapshots = []
+    data = env.physics.data.ptr
+    for action in actions[begin:begin + block]:
+      state = _snapshot(data)
+      start = time.perf_counter()
+      timestep = env.step(action)
+      env_seconds += time.perf_counter() - start
+      snapshots.append((state, data.ctrl.copy()))
+      if timestep.last():
+        start = time.perf_counter()
+        env.reset()
+        reset_seconds += time.perf_counter() - start
+        episodes += 1
+        data = env.physics.data.ptr
+    model = env.physics.model.ptr
+    if replay_data is None or replay_data.qpos.shape != data.qpos.shape:
+      replay_data = mujoco.MjData(model)
+    physics_seconds += _replay(model, replay_data, snapshots)
+  steps = len(actions)
+  return {
+      'steps': steps,
+      'episodes_ended': episodes,
+      'env_steps_per_s': steps / env_seconds,
+      'physics_steps_per_s': steps / physics_seconds,
+      'overhead': (env_seconds - physics_seconds) / physics_seconds,
+  }
+
+
+def measure_split(env, actions):
+  """Share of a control step per part, from manual timers (own run)."""
+  env.reset()
+  totals = collections.defaultdict(float)
+  task = env.task
+
+  def timed(obj, name, label):
+    original = getattr(obj, name)
+
+    @functools.wraps(original)
+    def wrapper(*args, **kwargs):
+      start = time.perf_counter()
+      result = original(*args, **kwargs)
+      totals[label] += time.perf_counter() - start
+      return result
+
+    setattr(obj, name, wrapper)
+    return original
+
+  # pylint: disable=protected-access
+  patched = [
+      (env._physics, 'step', timed(env._physics, 'step', 'physics')),
+      (task, '_measure', timed(task, '_measure', 'state_tests')),
+      (task, 'after_step', timed(task, 'after_step', 'after_step')),
+      (task, 'before_step', timed(task, 'before_step', 'action')),
+  ]
+  updater = env._observation_updater
+  for name in ('update', 'get_observation', 'prepare_for_next_control_step'):
+    patched.append((updater, name, timed(updater, name, 'observables')))
+  # pylint: enable=protected-access
+  start = time.perf_counter()
+  resets = 0.0
+  for action in actions:
+    if env.step(action).last():
+      reset_start = time.perf_counter()
+      env.reset()
+      resets += time.perf_counter() - reset_start
+  total = time.perf_counter() - start - resets
+  for obj, name, _ in patched:
+    delattr(obj, name)  # back to the class attribute
+  totals['reward_and_termination'] = (totals.pop('after_step')
+                                      - totals['state_tests'])
+  totals['composer_other'] = total - sum(totals.values())
+  per_step = {k: v / len(actions) * 1e6 for k, v in totals.items()}
+  return {'us_per_step': per_step,
+          'share': {k: v / total for k, v in totals.items()}}
+
+
+def measure_resets(task_name, seed, count):
+  env = suite.load('dexdlo', task_name,
+                   environment_kwargs={'random_state': seed})
+  env.reset()
+  start = time.perf_counter()
+  for _ in range(count):
+    env.reset()
+  plain = (time.perf_counter() - start) / count
+  env = suite.load('dexdlo', task_name, environment_kwargs={
+      'random_state': seed, 'recompile_mjcf_every_episode': True})
+  env.reset()
+  start = time.perf_counter()
+  for _ in range(count):
+    env.reset()
+  recompile = (time.perf_counter() - start) / count
+  return {'reset_ms': plain * 1e3, 'reset_recompile_ms': recompile * 1e3}
+
+
+_MEMORY_SCRIPT = """
+import json, resource, sys
+import numpy as np
+from dexdlo_suite import suite
+imported = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+if sys.argv[1] != '-':
+  env = suite.load('dexdlo', sys.argv[1], environment_kwargs={'random_state': 0})
+  env.reset()
+  spec = env.action_spec()
+  rng = np.random.RandomState(0)
+  for _ in range(200):
+    if env.step(rng.uniform(spec.minimum, spec.maximum)).last():
+      env.reset()
+print(json.dumps([imported, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss]))
+"""
+
+
+def measure_memory(task_name):
+  """Peak RSS (MB) of a fresh process with one environment, and that minus
+  a process that only imported the libraries."""
+  def run(arg):
+    output = subprocess.run([sys.executable, '-c', _MEMORY_SCRIPT, arg],
+                            check=True, capture_output=True, text=True,
+                            env=dict(os.environ)).stdout
+    return json.loads(output.strip().splitlines()[-1])
+  _, baseline = run('-')
+  imported, peak = run(task_name)
+  return {'peak_rss_mb': peak / 1024,
+          'env_rss_mb': (peak - max(baseline, imported)) / 1024}
+
+
+# --- The Gymnasium adapter (or a minimal stand-in). ---
+
+
+class _LocalGymAdapter:
+  """Stand-in for `dexdlo_suite.gym_env` when it is missing: flat float32
+  observations, 4-frame stack, [-1, 1] actions (the same per-step work)."""
+
+  def __init__(self, task_name, seed, frames=4):
+    import gymnasium  # pylint: disable=g-import-not-at-top
+    self._env = suite.load('dexdlo', task_name,
+                           environment_kwargs={'random_state': seed})
+    spec = self._env.action_spec()
+    self._low, self._high = spec.minimum, spec.maximum
+    size = sum(int(np.prod(s.shape))
+               for s in self._env.observation_spec().values())
+    self._stack = np.zeros((frames, size), np.float32)
+    self.observation_space = gymnasium.spaces.Box(
+        -np.inf, np.inf, (frames * size,), np.float32)
+    self.action_space = gymnasium.spaces.Box(-1.0, 1.0, spec.shape,
+                                             np.float32)
+
+  def _frame(self, timestep):
+    return np.concatenate([np.ravel(v) for v in timestep.observation.values()])
+
+  def reset(self, *, seed=None, options=None):
+    del seed, options
+    self._stack[:] = self._frame(self._env.reset())
+    return self._stack.ravel().copy(), {}
+
+  def step(self, action):
+    native = self._low + (np.asarray(action) + 1) / 2 * (self._high - self._low)
+    timestep = self._env.step(native)
+    self._stack[1:] = self._stack[:-1]
+    self._stack[0] = self._frame(timestep)
+    last = timestep.last()
+    terminated = last and timestep.discount == 0
+    return (self._stack.ravel().copy(), float(timestep.reward), terminated,
+            last and not terminated, {})
+
+  def close(self):
+    pass
+
+
+def _gym_adapter_source():
+  try:
+    from dexdlo_suite import gym_env  # pylint: disable=g-import-not-at-top
+    return 'dexdlo_suite.gym_env.make_env', gym_env
+  except ImportError:
+    return 'local stand-in (dexdlo_suite.gym_env missing)', None
+
+
+def make_gym_env(task_name, seed):
+  """A Gymnasium environment of the task (picklable for SubprocVecEnv)."""
+  _, gym_env = _gym_adapter_source()
+  if gym_env is not None:
+    return gym_env.make_env(task_name,
+                            environment_kwargs={'random_state': seed})
+  import gymnasium  # pylint: disable=g-import-not-at-top
+
+  class Adapter(_LocalGymAdapter, gymnasium.Env):
+    pass
+
+  return Adapter(task_name, seed)
+
+
+def measure_gym(task_name, seed, steps):
+  env = make_gym_env(task_name, seed)
+  env.reset(seed=seed)
+  rng = np.random.RandomState(seed)
+  actions = rng.uniform(-1, 1, size=(steps,) + env.action_space.shape)
+  elapsed = 0.0
+  for action in actions:
+    start = time.perf_counter()
+    _, _, terminated, truncated, _ = env.step(action.astype(np.float32))
+    elapsed += time.perf_counter() - start
+    if terminated or truncated:
+      env.reset()
+  env.close()
+  return steps / elapsed
+
+
+def measure_vec(task_name, seed, n_envs, steps):
+  from stable_baselines3.common import vec_env  # pylint: disable=g-import-not-at-top
+  fns = [functools.partial(make_gym_env, task_name, seed + i)
+         for i in range(n_envs)]
+  env = vec_env.SubprocVecEnv(fns)
+  try:
+    env.reset()
+    rng = np.random.RandomState(seed)
+    shape = (n_envs,) + env.action_space.shape
+    for _ in range(10):  # warm-up
+      env.step(rng.uniform(-1, 1, size=shape).astype(np.float32))
+    start = time.perf_counter()
+    for _ in range(steps):
+      env.step(rng.uniform(-1, 1, size=shape).astype(np.float32))
+    return n_envs * steps / (time.perf_counter() - start)
+  finally:
+    env.close()
+
+
+def measure_ppo(task_name, seed, env_steps_per_s):
+  """Times one PPO iteration (rollout, then update) and projects 1e6 steps."""
+  # pylint: disable=g-import-not-at-top
+  import stable_baselines3
+  from stable_baselines3.common import callbacks
+  from stable_baselines3.common import vec_env
+  import torch
+  # pylint: enable=g-import-not-at-top
+  marks = {}
+
+  class Marks(callbacks.BaseCallback):
+
+    def _on_rollout_start(self):
+      marks.setdefault('rollout_start', time.perf_counter())
+
+    def _on_rollout_end(self):
+      marks['rollout_end'] = time.perf_counter()
+
+    def _on_step(self):
+      return True
+
+  env = vec_env.DummyVecEnv([functools.partial(make_gym_env, task_name, seed)])
+  model = stable_baselines3.PPO(
+      'MlpPolicy', env, seed=seed, device='cpu', n_steps=PPO_N_STEPS,
+      policy_kwargs=dict(net_arch=dict(pi=list(PPO_NET_ARCH),
+                                       vf=list(PPO_NET_ARCH)),
+                         activation_fn=torch.nn.ReLU))
+  model.learn(total_timesteps=PPO_N_STEPS, callback=Marks())
+  end = time.perf_counter()
+  env.close()
+  rollout = marks['rollout_end'] - marks['rollout_start']
+  update = end - marks['rollout_end']
+  iterations = PPO_TOTAL_STEPS / PPO_N_STEPS
+  return {
+      'rollout_s_per_2048': rollout,
+      'update_s_per_2048': update,
+      'rollout_steps_per_s': PPO_N_STEPS / rollout,
+      'projected_1e6_minutes_1env': iterations * (rollout + update) / 60,
+      'projected_1e6_minutes_env_only': PPO_TOTAL_STEPS / env_steps_per_s / 60,
+  }
+
+
+def benchmark_task(task_name):
+  seed = _SEED.value
+  env = suite.load('dexdlo', task_name,
+                   environment_kwargs={'random_state': seed})
+  actions = random_actions(env.action_spec(), np.random.RandomState(seed),
+                           _STEPS.value)
+  result = {'task': task_name}
+  result.update(measure_steps(env, actions, _BLOCK.value))
+  result['split'] = measure_split(env, actions[:max(10, len(actions) // 2)])
+  if _PROFILE.value:
+    profiler = cProfile.Profile()
+    env.reset()
+    profiler.enable()
+    for action in actions[:max(10, len(actions) // 2)]:
+      if env.step(action).last():
+        env.reset()
+    profiler.disable()
+    print(f'--- cProfile of {task_name} (tottime) ---')
+    pstats.Stats(profiler).sort_stats('tottime').print_stats(20)
+  result['gym_adapter'], _ = _gym_adapter_source()
+  result['gym_steps_per_s'] = measure_gym(task_name, seed,
+                                          max(10, _STEPS.value // 2))
+  result.update(measure_resets(task_name, seed, _RESETS.value))
+  if _MEMORY.value:
+    result.update(measure_memory(task_name))
+  vec = {}
+  for n in (int(x) for x in _N_ENVS.value):
+    vec[n] = measure_vec(task_name, seed, n, _VEC_STEPS.value)
+  result['vec_steps_per_s'] = vec
+  if 1 in vec and len(vec) > 1:
+    result['vec_scaling'] = vec[max(vec)] / vec[1]
+  return result
+
+
+def format_table(results):
+  columns = [
+      ('task', 'task', '{}'),
+      ('env steps/s', 'env_steps_per_s', '{:.0f}'),
+      ('physics steps/s', 'physics_steps_per_s', '{:.0f}'),
+      ('overhead', 'overhead', '{:.0%}'),
+      ('gym steps/s', 'gym_steps_per_s', '{:.0f}'),
+      ('reset ms', 'reset_ms', '{:.1f}'),
+      ('recompile ms', 'reset_recompile_ms', '{:.0f}'),
+      ('env MB', 'env_rss_mb', '{:.0f}'),
+      ('vec scaling', 'vec_scaling', '{:.2f}'),
+  ]
+  rows = [[title for title, _, _ in columns]]
+  for result in results:
+    rows.append([fmt.format(result[key]) if key in result else '-'
+                 for _, key, fmt in columns])
+  widths = [max(len(row[i]) for row in rows) for i in range(len(columns))]
+  lines = ['| ' + ' | '.join(c.ljust(w) for c, w in zip(row, widths)) + ' |'
+           for row in rows]
+  lines.insert(1, '|' + '|'.join('-' * (w + 2) for w in widths) + '|')
+  for result in results:
+    vec = ', '.join(f'{n} envs: {v:.0f}/s'
+                    for n, v in result['vec_steps_per_s'].items())
+    split = ', '.join(f'{k} {v:.0%}' for k, v in sorted(
+        result['split']['share'].items(), key=lambda kv: -kv[1]))
+    lines.append(f'{result["task"]}: SubprocVecEnv {vec or "skipped"}; '
+                 f'step split: {split}')
+  return '\n'.join(lines)
+
+
+def main(argv):
+  del argv
+  unknown = [t for t in _TASKS.value if t not in suite.TASK_NAMES]
+  if unknown:
+    raise app.UsageError(f'Unknown tasks {unknown}; valid tasks are '
+                         f'{", ".join(suite.TASK_NAMES)}.')
+  results = []
+  for task_name in _TASKS.value:
+    print(f'Benchmarking {task_name} ...', flush=True)
+    results.append(benchmark_task(task_name))
+  report = {
+      'machine': {'processor': platform.processor(),
+                  'cpu_count': os.cpu_count(),
+                  'load_average': os.getloadavg(),
+                  'mujoco': mujoco.__version__},
+      'flags': {'steps': _STEPS.value, 'block': _BLOCK.value,
+                'n_envs': _N_ENVS.value, 'vec_steps': _VEC_STEPS.value,
+                'seed': _SEED.value},
+      'tasks': results,
+  }
+  if _PPO.value:
+    report['ppo'] = measure_ppo(_TASKS.value[0], _SEED.value,
+                                results[0]['gym_steps_per_s'])
+  print(format_table(results))
+  if 'ppo' in report:
+    print('PPO:', json.dumps(report['ppo'], indent=1))
+  if _OUTPUT.value:
+    with open(_OUTPUT.value, 'w') as file:
+      json.dump(report, file, indent=1)
+    print(f'Wrote {_OUTPUT.value}')
+
+
+if __name__ == '__main__':
+  app.run(main)

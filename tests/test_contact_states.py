@@ -1,0 +1,80 @@
+"""The fast contact-state test agrees with the plain definitions.
+
+`geometry.contact_states` (one batched, bounding-box-filtered test that the
+task runs every control step) must give exactly the answers of
+`is_controlled` / `is_disabled`, and `segment_triangle_intersections` those
+of a scalar Moller-Trumbore written out pair by pair.
+"""
+
+import numpy as np
+import pytest
+
+from dexdlo_suite import geometry
+
+
+def _scalar_intersects(a, b, triangle, epsilon=1e-12):
+  """Moller-Trumbore for one segment [a, b] and one triangle, plain floats."""
+  v0, v1, v2 = triangle
+  direction = b - a
+  edge1, edge2 = v1 - v0, v2 - v0
+  p = np.cross(direction, edge2)
+  det = float(np.dot(edge1, p))
+  if abs(det) < epsilon:
+    return False
+  s = a - v0
+  u = float(np.dot(s, p)) / det
+  q = np.cross(s, edge1)
+  v = float(np.dot(direction, q)) / det
+  t = float(np.dot(edge2, q)) / det
+  return u >= 0 and v >= 0 and u + v <= 1 and 0 <= t <= 1
+
+
+def _random_scene(rng):
+  """A 25-keypoint polyline near a random hand-sized set of surface points."""
+  thumb = rng.normal(scale=0.05, size=(4, 3))
+  index = rng.normal(scale=0.05, size=(4, 3)) + [0.05, 0, 0]
+  wrist, base = rng.normal(scale=0.05, size=(2, 3)) - [0.1, 0, 0]
+  start = rng.normal(scale=0.1, size=3)
+  steps = rng.normal(scale=0.03, size=(24, 3))
+  keypoints = np.concatenate([[start], start + np.cumsum(steps, axis=0)])
+  return keypoints, thumb, index, wrist, base
+
+
+def test_batched_intersections_match_the_scalar_test():
+  rng = np.random.default_rng(0)
+  hits = 0
+  for _ in range(200):
+    points = rng.normal(scale=0.3, size=(6, 3))
+    triangles = rng.normal(scale=0.3, size=(4, 3, 3))
+    batched = geometry.segment_triangle_intersections(points, triangles)
+    expected = np.array([[_scalar_intersects(points[i], points[i + 1], tri)
+                          for tri in triangles] for i in range(5)])
+    np.testing.assert_array_equal(batched, expected)
+    hits += expected.sum()
+  assert hits > 50  # the comparison covered crossings, not only misses
+
+
+def test_contact_states_match_is_controlled_and_is_disabled():
+  rng = np.random.default_rng(1)
+  seen = set()
+  for _ in range(1500):
+    keypoints, thumb, index, wrist, base = _random_scene(rng)
+    surface_points = np.concatenate([thumb, index, [wrist, base]])
+    expected = (geometry.is_controlled(keypoints, thumb, index),
+                geometry.is_disabled(keypoints, thumb[3], wrist, base))
+    assert geometry.contact_states(keypoints, surface_points) == expected
+    seen.add(expected)
+  # Every combination of the two states occurred.
+  assert seen == {(False, False), (True, False), (False, True), (True, True)}
+
+
+def test_contact_states_far_from_the_hand_are_both_false():
+  keypoints = np.stack([np.linspace(-1, 1, 25), np.full(25, 2.0),
+                        np.zeros(25)], axis=1)
+  surface_points = np.random.default_rng(2).normal(scale=0.05, size=(10, 3))
+  assert geometry.contact_states(keypoints, surface_points) == (False, False)
+
+
+def test_contact_states_rejects_a_wrong_surface_point_count():
+  with pytest.raises(ValueError, match=r'\(10, 3\)'):
+    geometry.contact_states(np.zeros((25, 3)), np.zeros((9, 3)))
