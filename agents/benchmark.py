@@ -16,8 +16,8 @@ the actuators' control ranges; the task then applies its 0.4 rad limit):
   missing, noted in the output);
 - `reset_ms` and `reset_recompile_ms`: `env.reset()` without and with a model
   recompile (`recompile_mjcf_every_episode=True`);
-- `peak_rss_mb` (one environment in a fresh process) and `env_rss_mb` (the
-  same minus a process that only imported the libraries);
+- `peak_rss_mb` (one environment in a fresh process, VmHWM) and
+  `env_rss_mb` (that minus the same process right after its imports);
 - `vec_steps_per_s[n]` for `--n_envs` in SB3's SubprocVecEnv, and the scaling
   ratio of the largest to one environment;
 - `split`: the share of a step spent in physics, observables, contact-state
@@ -74,6 +74,9 @@ _PROFILE = flags.DEFINE_boolean('profile', False,
 _PPO = flags.DEFINE_boolean(
     'ppo', False, 'Also time one SB3 PPO iteration (2048 steps, paper '
     'network) on the first task and project 1e6 steps.')
+_TORCH_THREADS = flags.DEFINE_integer(
+    'torch_threads', None, 'torch.set_num_threads for --ppo (default: '
+    'torch\'s own choice).')
 _OUTPUT = flags.DEFINE_string('output', None, 'Where to write the JSON.')
 
 PHYSICS_SUBSTEPS = 5  # 10 ms control step / 2 ms physics step.
@@ -111,15 +114,17 @@ def measure_steps(env, actions, block):
   env.reset()
   env_seconds = physics_seconds = reset_seconds = 0.0
   episodes = 0
+  block_ratios, block_env_rates, block_physics_rates = [], [], []
   replay_data = None
   for begin in range(0, len(actions), block):
     snapshots = []
     data = env.physics.data.ptr
+    block_env_seconds = 0.0
     for action in actions[begin:begin + block]:
       state = _snapshot(data)
       start = time.perf_counter()
       timestep = env.step(action)
-      env_seconds += time.perf_counter() - start
+      block_env_seconds += time.perf_counter() - start
       snapshots.append((state, data.ctrl.copy()))
       if timestep.last():
         start = time.perf_counter()
@@ -130,7 +135,12 @@ def measure_steps(env, actions, block):
     model = env.physics.model.ptr
     if replay_data is None or replay_data.qpos.shape != data.qpos.shape:
       replay_data = mujoco.MjData(model)
-    physics_seconds += _replay(model, replay_data, snapshots)
+    block_physics_seconds = _replay(model, replay_data, snapshots)
+    env_seconds += block_env_seconds
+    physics_seconds += block_physics_seconds
+    block_ratios.append(block_env_seconds / block_physics_seconds - 1)
+    block_env_rates.append(len(snapshots) / block_env_seconds)
+    block_physics_rates.append(len(snapshots) / block_physics_seconds)
   steps = len(actions)
   return {
       'steps': steps,
@@ -138,6 +148,13 @@ def measure_steps(env, actions, block):
       'env_steps_per_s': steps / env_seconds,
       'physics_steps_per_s': steps / physics_seconds,
       'overhead': (env_seconds - physics_seconds) / physics_seconds,
+      # Robust to a load that changes during the run: each block's env and
+      # physics times are seconds apart.
+      'overhead_median_block': float(np.median(block_ratios)),
+      'env_steps_per_s_best_block': max(block_env_rates),
+      'physics_steps_per_s_best_block': max(block_physics_rates),
+      'reset_ms_in_run': (reset_seconds / episodes * 1e3 if episodes
+                          else None),
   }
 
 
@@ -207,11 +224,18 @@ def measure_resets(task_name, seed, count):
   return {'reset_ms': plain * 1e3, 'reset_recompile_ms': recompile * 1e3}
 
 
+# ru_maxrss survives execve on Linux (a child reports its parent's peak if
+# that was higher), so the child reads its own high-water mark, VmHWM.
 _MEMORY_SCRIPT = """
-import json, resource, sys
+import json, sys
 import numpy as np
 from dexdlo_suite import suite
-imported = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+def high_water_kb():
+  with open('/proc/self/status') as status:
+    for line in status:
+      if line.startswith('VmHWM:'):
+        return int(line.split()[1])
+imported = high_water_kb()
 if sys.argv[1] != '-':
   env = suite.load('dexdlo', sys.argv[1], environment_kwargs={'random_state': 0})
   env.reset()
@@ -220,22 +244,18 @@ if sys.argv[1] != '-':
   for _ in range(200):
     if env.step(rng.uniform(spec.minimum, spec.maximum)).last():
       env.reset()
-print(json.dumps([imported, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss]))
+print(json.dumps([imported, high_water_kb()]))
 """
 
 
 def measure_memory(task_name):
-  """Peak RSS (MB) of a fresh process with one environment, and that minus
-  a process that only imported the libraries."""
-  def run(arg):
-    output = subprocess.run([sys.executable, '-c', _MEMORY_SCRIPT, arg],
-                            check=True, capture_output=True, text=True,
-                            env=dict(os.environ)).stdout
-    return json.loads(output.strip().splitlines()[-1])
-  _, baseline = run('-')
-  imported, peak = run(task_name)
-  return {'peak_rss_mb': peak / 1024,
-          'env_rss_mb': (peak - max(baseline, imported)) / 1024}
+  """Peak resident memory (MB, VmHWM) of a fresh process with one
+  environment, and that minus the same process after its imports."""
+  output = subprocess.run([sys.executable, '-c', _MEMORY_SCRIPT, task_name],
+                          check=True, capture_output=True, text=True,
+                          env=dict(os.environ)).stdout
+  imported, peak = json.loads(output.strip().splitlines()[-1])
+  return {'peak_rss_mb': peak / 1024, 'env_rss_mb': (peak - imported) / 1024}
 
 
 # --- The Gymnasium adapter (or a minimal stand-in). ---
@@ -346,6 +366,8 @@ def measure_ppo(task_name, seed, env_steps_per_s):
   from stable_baselines3.common import vec_env
   import torch
   # pylint: enable=g-import-not-at-top
+  if _TORCH_THREADS.value:
+    torch.set_num_threads(_TORCH_THREADS.value)
   marks = {}
 
   class Marks(callbacks.BaseCallback):
@@ -377,6 +399,7 @@ def measure_ppo(task_name, seed, env_steps_per_s):
       'rollout_steps_per_s': PPO_N_STEPS / rollout,
       'projected_1e6_minutes_1env': iterations * (rollout + update) / 60,
       'projected_1e6_minutes_env_only': PPO_TOTAL_STEPS / env_steps_per_s / 60,
+      'torch_threads': torch.get_num_threads(),
   }
 
 
@@ -420,6 +443,8 @@ def format_table(results):
       ('env steps/s', 'env_steps_per_s', '{:.0f}'),
       ('physics steps/s', 'physics_steps_per_s', '{:.0f}'),
       ('overhead', 'overhead', '{:.0%}'),
+      ('overhead (median block)', 'overhead_median_block', '{:.0%}'),
+      ('best-block env/physics steps/s', 'best_blocks', '{}'),
       ('gym steps/s', 'gym_steps_per_s', '{:.0f}'),
       ('reset ms', 'reset_ms', '{:.1f}'),
       ('recompile ms', 'reset_recompile_ms', '{:.0f}'),
@@ -428,6 +453,9 @@ def format_table(results):
   ]
   rows = [[title for title, _, _ in columns]]
   for result in results:
+    result = dict(result, best_blocks='{:.0f} / {:.0f}'.format(
+        result['env_steps_per_s_best_block'],
+        result['physics_steps_per_s_best_block']))
     rows.append([fmt.format(result[key]) if key in result else '-'
                  for _, key, fmt in columns])
   widths = [max(len(row[i]) for row in rows) for i in range(len(columns))]
