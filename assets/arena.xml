@@ -4,9 +4,18 @@
        what applies is decided here. The reasons and measurements are in
        BUILD_NOTES.md. -->
   <compiler angle="radian" autolimits="true" boundmass="1e-5" boundinertia="1e-11"/>
-  <!-- 500 Hz physics (paper Fig. "Policy training": controller at 500 Hz). -->
+  <!-- 500 Hz physics (paper Fig. "Policy training": controller at 500 Hz).
+       Solver settings chosen by measurement (notes/speed.md, agents/physics_sweep.py):
+       ls_iterations 5 and islands off are the fastest settings that pass every check
+       of tests/test_fidelity.py; one constraint island is the norm here, so island
+       discovery is pure overhead. Elliptic cones and impratio 10 make the DLO creep on
+       the palm (>1 mm/s at rest) and cost up to 1.5x; both together (the Menagerie
+       hand's own option) diverge under random actions; ls_iterations 3 lets a fist
+       lose the DLO. -->
   <option timestep="0.002" integrator="implicitfast" cone="pyramidal" impratio="1"
-          solver="Newton" iterations="50" ls_iterations="10" noslip_iterations="0"/>
+          solver="Newton" iterations="50" ls_iterations="5" noslip_iterations="0">
+    <flag island="disable"/>
+  </option>
   <size memory="8M"/>
 
   <visual>
