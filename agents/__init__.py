@@ -1,1 +1,1 @@
-"""Training, evaluation and benchmark binaries of dexdlo_suite."""
+"""Binaries (absl flags): train, evaluate, plot, render and benchmark."""
