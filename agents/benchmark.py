@@ -95,10 +95,18 @@ def _snapshot(data):
           data.qacc_warmstart.copy())
 
 
-def _replay(model, data, snapshots):
-  """Seconds that mj_step x 5 takes from each (state, ctrl) snapshot."""
+def _replay(snapshots):
+  """Seconds that mj_step x 5 takes from each (model, state, ctrl) snapshot.
+
+  Each snapshot carries the model it was taken on: a reset may recompile
+  (a new `env.physics`), and a state replays only on its own model."""
+  replay_data = {}
+  for model, _, _ in snapshots:
+    if id(model) not in replay_data:
+      replay_data[id(model)] = mujoco.MjData(model)
   start = time.perf_counter()
-  for (qpos, qvel, act, warmstart), ctrl in snapshots:
+  for model, (qpos, qvel, act, warmstart), ctrl in snapshots:
+    data = replay_data[id(model)]
     data.qpos[:] = qpos
     data.qvel[:] = qvel
     data.act[:] = act
@@ -115,27 +123,23 @@ def measure_steps(env, actions, block):
   env_seconds = physics_seconds = reset_seconds = 0.0
   episodes = 0
   block_ratios, block_env_rates, block_physics_rates = [], [], []
-  replay_data = None
   for begin in range(0, len(actions), block):
     snapshots = []
-    data = env.physics.data.ptr
+    model, data = env.physics.model.ptr, env.physics.data.ptr
     block_env_seconds = 0.0
     for action in actions[begin:begin + block]:
       state = _snapshot(data)
       start = time.perf_counter()
       timestep = env.step(action)
       block_env_seconds += time.perf_counter() - start
-      snapshots.append((state, data.ctrl.copy()))
+      snapshots.append((model, state, data.ctrl.copy()))
       if timestep.last():
         start = time.perf_counter()
         env.reset()
         reset_seconds += time.perf_counter() - start
         episodes += 1
-        data = env.physics.data.ptr
-    model = env.physics.model.ptr
-    if replay_data is None or replay_data.qpos.shape != data.qpos.shape:
-      replay_data = mujoco.MjData(model)
-    block_physics_seconds = _replay(model, replay_data, snapshots)
+        model, data = env.physics.model.ptr, env.physics.data.ptr
+    block_physics_seconds = _replay(snapshots)
     env_seconds += block_env_seconds
     physics_seconds += block_physics_seconds
     block_ratios.append(block_env_seconds / block_physics_seconds - 1)
@@ -164,8 +168,12 @@ def measure_split(env, actions):
   totals = collections.defaultdict(float)
   task = env.task
 
+  patched = []
+
   def timed(obj, name, label):
     original = getattr(obj, name)
+    if getattr(original, 'benchmark_timer', False):
+      return
 
     @functools.wraps(original)
     def wrapper(*args, **kwargs):
@@ -174,20 +182,23 @@ def measure_split(env, actions):
       totals[label] += time.perf_counter() - start
       return result
 
+    wrapper.benchmark_timer = True
     setattr(obj, name, wrapper)
-    return original
+    patched.append((obj, name))
 
-  # pylint: disable=protected-access
-  patched = [
-      (env._physics, 'step', timed(env._physics, 'step', 'physics')),
-      (task, '_measure', timed(task, '_measure', 'state_tests')),
-      (task, 'after_step', timed(task, 'after_step', 'after_step')),
-      (task, 'before_step', timed(task, 'before_step', 'action')),
-  ]
-  updater = env._observation_updater
-  for name in ('update', 'get_observation', 'prepare_for_next_control_step'):
-    patched.append((updater, name, timed(updater, name, 'observables')))
-  # pylint: enable=protected-access
+  def install():
+    """(Re)installs the timers: a recompiling reset replaces the physics and
+    the observation updater."""
+    # pylint: disable=protected-access
+    timed(env._physics, 'step', 'physics')
+    for name in ('update', 'get_observation', 'prepare_for_next_control_step'):
+      timed(env._observation_updater, name, 'observables')
+    # pylint: enable=protected-access
+
+  timed(task, '_measure', 'state_tests')
+  timed(task, 'after_step', 'after_step')
+  timed(task, 'before_step', 'action')
+  install()
   start = time.perf_counter()
   resets = 0.0
   for action in actions:
@@ -195,8 +206,9 @@ def measure_split(env, actions):
       reset_start = time.perf_counter()
       env.reset()
       resets += time.perf_counter() - reset_start
+      install()
   total = time.perf_counter() - start - resets
-  for obj, name, _ in patched:
+  for obj, name in patched:
     delattr(obj, name)  # back to the class attribute
   totals['reward_and_termination'] = (totals.pop('after_step')
                                       - totals['state_tests'])

@@ -19,8 +19,14 @@ def test_physics_replay_reproduces_the_environment_states():
     env.step(action)
   import mujoco  # pylint: disable=g-import-not-at-top
   replay = mujoco.MjData(env.physics.model.ptr)
-  benchmark._replay(env.physics.model.ptr, replay,  # pylint: disable=protected-access
-                    [(state, data.ctrl.copy())])
+  model = env.physics.model.ptr
+  seconds = benchmark._replay([(model, state, data.ctrl.copy())])  # pylint: disable=protected-access
+  assert seconds > 0
+  # _replay steps its own MjData; redo it here to compare the landing state.
+  qpos, qvel, act, warmstart = state
+  replay.qpos[:], replay.qvel[:], replay.act[:] = qpos, qvel, act
+  replay.qacc_warmstart[:], replay.ctrl[:] = warmstart, data.ctrl
+  mujoco.mj_step(model, replay, benchmark.PHYSICS_SUBSTEPS)
   np.testing.assert_allclose(replay.qpos, data.qpos, atol=1e-9)
 
 
