@@ -11,7 +11,6 @@ aligned on the steps that all of them logged.
 
 import os
 import sys
-import warnings
 
 from absl import app
 from absl import flags
@@ -23,67 +22,15 @@ _OUTPUT = flags.DEFINE_string('output', None, 'PNG path; default '
                               '<first logdir>/curves.png.')
 _TITLE = flags.DEFINE_string('title', None, 'Figure title.')
 
-SUCCESS_COLOR = 'tab:blue'  # paper: blue is the success rate.
-REWARD_COLOR = 'tab:red'  # paper: red is the mean reward per episode.
-
-
-def _aligned(logdirs, column):
-  """(steps, values[run, step]) on the steps every run logged."""
-  import numpy as np  # pylint: disable=g-import-not-at-top
-  from agents import common  # pylint: disable=g-import-not-at-top
-  runs = []
-  for logdir in logdirs:
-    path = os.path.join(logdir, common.METRICS_CSV)
-    if not os.path.exists(path):
-      raise common.UsageError(f'{path} does not exist.')
-    runs.append({row['step']: row[column] for row in common.read_metrics(path)})
-  steps = sorted(set.intersection(*(set(r) for r in runs)))
-  return np.array(steps), np.array([[r[s] for s in steps] for r in runs])
-
-
-def plot_runs(logdirs, output, title=None):
-  """Writes the figure for `logdirs` to `output` (PNG) and returns it."""
-  import matplotlib  # pylint: disable=g-import-not-at-top
-  matplotlib.use('Agg')
-  from matplotlib import pyplot as plt  # pylint: disable=g-import-not-at-top
-  import numpy as np  # pylint: disable=g-import-not-at-top
-
-  figure, success_axis = plt.subplots(figsize=(6, 4))
-  reward_axis = success_axis.twinx()
-  for axis, column, color, label in (
-      (success_axis, 'eval_success_rate', SUCCESS_COLOR, 'success rate'),
-      (reward_axis, 'train_mean_reward', REWARD_COLOR,
-       'mean episode reward')):
-    steps, values = _aligned(logdirs, column)
-    with warnings.catch_warnings():
-      # All-NaN steps (no episode ended, evaluation off) stay NaN: a gap.
-      warnings.simplefilter('ignore', RuntimeWarning)
-      mean = np.nanmean(values, axis=0)
-      std = np.nanstd(values, axis=0)
-    axis.plot(steps, mean, color=color, label=label, marker='.')
-    axis.fill_between(steps, mean - std, mean + std, color=color, alpha=0.25,
-                      linewidth=0)
-    axis.set_ylabel(label, color=color)
-    axis.tick_params(axis='y', labelcolor=color)
-  success_axis.set_ylim(-0.02, 1.02)
-  success_axis.set_xlabel('environment steps')
-  runs = len(logdirs)
-  success_axis.set_title(
-      (title or 'DexDLO training') + f' ({runs} run{"s" if runs > 1 else ""})')
-  figure.tight_layout()
-  os.makedirs(os.path.dirname(os.path.abspath(output)), exist_ok=True)
-  figure.savefig(output, dpi=120)
-  plt.close(figure)
-  return output
-
 
 def main(argv):
   if len(argv) > 1:
     sys.exit(f'Unexpected arguments {argv[1:]}.')
   from agents import common  # pylint: disable=g-import-not-at-top
+  from agents import curves  # pylint: disable=g-import-not-at-top
   output = _OUTPUT.value or os.path.join(_LOGDIRS.value[0], common.CURVES_PNG)
   try:
-    print(plot_runs(_LOGDIRS.value, output, _TITLE.value))
+    print(curves.plot_runs(_LOGDIRS.value, output, _TITLE.value))
   except common.UsageError as error:
     sys.exit(f'Error: {error}')
 

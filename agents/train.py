@@ -312,10 +312,10 @@ class Trainer:
     self.env.close()
     self.eval_env.close()
     if self.config['plot']:
-      from agents import plot  # pylint: disable=g-import-not-at-top
+      from agents import curves  # pylint: disable=g-import-not-at-top
       output = os.path.join(self.logdir, self._common.CURVES_PNG)
-      plot.plot_runs([self.logdir], output,
-                     title=f'{self.config["task"]} (seed {self.config["seed"]})')
+      curves.plot_runs([self.logdir], output,
+                       title=f'{self.config["task"]} (seed {self.config["seed"]})')
       print(f'Curves: {output}')
 
 

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from agents import common
-from agents import plot
+from agents import curves
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ROLLOUT = 128  # --ppo_n_steps with one env: steps per PPO iteration.
@@ -206,11 +206,11 @@ def test_plot_over_seeds_aligns_steps(tmp_path):
           step=step, eval_success_rate=scale * step / 1000,
           train_mean_reward=scale * step))
     logdirs.append(logdir)
-  steps, values = plot._aligned(logdirs, 'train_mean_reward')  # pylint: disable=protected-access
+  steps, values = curves.aligned(logdirs, 'train_mean_reward')
   np.testing.assert_array_equal(steps, [0, 100, 200])
   np.testing.assert_array_equal(values, [[0, 100, 200], [0, 300, 600]])
   output = str(tmp_path / 'curves.png')
-  plot.plot_runs(logdirs, output)
+  curves.plot_runs(logdirs, output)
   assert os.path.getsize(output) > 1000
 
 
