@@ -60,8 +60,8 @@ _RESUME = flags.DEFINE_bool(
     'fresh if there is none).')
 _TASK_KWARGS = flags.DEFINE_string(
     'task_kwargs', '{}', 'Task keyword arguments as a JSON object, e.g. '
-    '\'{"reach_gating": false}\' (ablations) or \'{"initial_successes": 0}\' '
-    '(curriculum start, where the task supports it).')
+    '\'{"reward_ablations": ["no_disabled"]}\' (ablations) or '
+    '\'{"initial_successes": 100}\' (curriculum start).')
 _MAX_EPISODE_STEPS = flags.DEFINE_integer(
     'max_episode_steps', None, 'Deviation: truncate episodes after this many '
     'control steps, below the task\'s own limit (paper: 1500, pull 3000). '
