@@ -6,7 +6,6 @@ Each is a fixed composer entity; where it sits is set per episode with
 
 from dm_control import composer
 from dm_control import mjcf
-import numpy as np
 
 # Maximum weight of the pulling task, kg (paper Sec. "DLO Pulling").
 MAX_WEIGHT_MASS = 0.4
@@ -49,6 +48,12 @@ class Pulley(composer.Entity):
     return self._string_site
 
 
+def _check_weight_mass(mass):
+  if not 0 < mass <= MAX_WEIGHT_MASS:
+    raise ValueError(f'weight mass must be in (0, {MAX_WEIGHT_MASS}] kg, '
+                     f'got {mass!r}.')
+
+
 class Weight(composer.Entity):
   """A weight that hangs on a string, guided to move vertically (a slide
   joint along z): the paper abstracts the pulley, and a guided weight cannot
@@ -56,9 +61,7 @@ class Weight(composer.Entity):
   pulling curriculum needs no recompile."""
 
   def _build(self, mass=MAX_WEIGHT_MASS, half_size=0.03, name='weight'):
-    if not 0 < mass <= MAX_WEIGHT_MASS:
-      raise ValueError(f'weight mass must be in (0, {MAX_WEIGHT_MASS}] kg, '
-                       f'got {mass!r}.')
+    _check_weight_mass(mass)
     self._mjcf_root = mjcf.RootElement(model=name)
     self._body = self._mjcf_root.worldbody.add('body', name='weight')
     self._slide = self._body.add('joint', name='slide', type='slide',
@@ -87,9 +90,7 @@ class Weight(composer.Entity):
 
   def set_mass(self, physics, mass):
     """Sets the weight's mass (kg) for the running model."""
-    if not 0 < mass <= MAX_WEIGHT_MASS:
-      raise ValueError(f'weight mass must be in (0, {MAX_WEIGHT_MASS}] kg, '
-                       f'got {mass!r}.')
+    _check_weight_mass(mass)
     physics.bind(self._body).mass = mass
 
   def mass(self, physics):
@@ -117,9 +118,3 @@ class GoalMarker(composer.Entity):
   def dot_site(self):
     return self._dot
 
-
-def uniform_in_ball(random_state, center, radius):
-  """A point drawn uniformly from the ball of `radius` around `center`."""
-  direction = random_state.normal(size=3)
-  direction /= np.linalg.norm(direction)
-  return np.asarray(center) + direction * radius * random_state.uniform() ** (1 / 3)
