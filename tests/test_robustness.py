@@ -184,3 +184,29 @@ def test_same_seed_same_episode_in_a_fresh_process(task):
                    environment_kwargs={'random_state': 11})
   assert np.array_equal(env.reset().observation['dlo_keypoint_positions'],
                         np.array(runs[0][0]))
+
+
+def test_same_seed_same_episode_in_a_subprocvecenv_worker():
+  from dexdlo_suite import gym_env  # pylint: disable=g-import-not-at-top
+  from stable_baselines3.common import vec_env  # pylint: disable=g-import-not-at-top
+
+  def make():
+    return gym_env.make_env('grab_right',
+                            task_kwargs={'initial_successes': 50})
+
+  rng = np.random.default_rng(4)
+  actions = rng.uniform(-1, 1, size=(20, 20)).astype(np.float32)
+  local = make()
+  expected = [local.reset(seed=5)[0]]
+  for action in actions:
+    expected.append(local.step(action)[0])
+  local.close()
+  workers = vec_env.SubprocVecEnv([make])
+  try:
+    workers.seed(5)
+    observed = [workers.reset()[0]]
+    for action in actions:
+      observed.append(workers.step(action[None])[0][0])
+  finally:
+    workers.close()
+  np.testing.assert_array_equal(np.array(observed), np.array(expected))

@@ -269,3 +269,38 @@ def test_evaluate_video_and_render_run_the_checkpoint(trained, tmp_path):
                 '--max_steps=10', f'--output={rendered}')
   assert result.returncode == 0, result.stderr[-3000:]
   assert os.path.getsize(rendered) > 0
+
+
+def test_kills_at_random_moments_never_corrupt_a_checkpoint(tmp_path):
+  """SIGKILL at random moments (a checkpoint is written every iteration, so
+  some kills land mid-write): every checkpoint left is readable, and a final
+  --resume completes the run with the exact step sequence."""
+  from stable_baselines3 import PPO  # pylint: disable=g-import-not-at-top
+  logdir = str(tmp_path / 'run')
+  total = 12 * ROLLOUT
+  args = (*FAST, f'--total_steps={total}', f'--logdir={logdir}', '--resume')
+  rng = np.random.default_rng(0)
+  for delay in rng.uniform(0.0, 2.0, size=3):
+    before = [step for step, _ in common.list_checkpoints(logdir)]
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'agents.train', *args], cwd=REPO, env=_env(),
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 180
+    try:
+      # Wait for this run's first new checkpoint, then kill at random.
+      while [s for s, _ in common.list_checkpoints(logdir)] == before:
+        if process.poll() is not None:
+          break
+        assert time.time() < deadline, 'no checkpoint within 180 s'
+        time.sleep(0.02)
+      time.sleep(delay)
+    finally:
+      process.send_signal(signal.SIGKILL)
+      process.wait()
+    for step, path in common.list_checkpoints(logdir):
+      assert common.load_training_state(path)['step'] == step
+      assert PPO.load(path, device='cpu').num_timesteps == step
+  result = _run('agents.train', *args)
+  assert result.returncode == 0, result.stderr[-3000:]
+  assert _steps(logdir) == list(range(0, total + 1, ROLLOUT))
+  assert common.list_checkpoints(logdir)[-1][0] == total
