@@ -7,11 +7,21 @@ covers exactly that span, so the DLO's tip-to-tip length is `length`.
 Keypoint P_i is the centre of capsule i (paper: "25 capsules connected with
 spherical joints", keypoints P_0 .. P_24).
 
-The chain is built along the entity's local +x axis, P_0 first. With
-`anchored_end` set, the chain is rooted at that end-tip instead, whose root
-body carries a ball joint at the tip: attached to a fixed body (see
-`props.Anchor`), that end-tip is pinned exactly, without a soft equality
-constraint, and the DLO grows from it along local +x.
+The DLO lies along the entity's local +x axis, P_0 at the -x end. A free
+DLO (`anchored_end=None`) is rooted at its middle segment P_m, m = n // 2
+(the body that carries the free joint), with two child chains
+m-1 -> ... -> 0 and m+1 -> ... -> n-1: every body's ancestors are at most
+about n / 2 deep, so the DLO's block of the mass matrix is two independent
+blocks instead of one dense n-deep one (about twice as fast to factorize and
+solve; notes/perf.md). The root body's origin is the joint between P_{m-1}
+and P_m, at arc length `root_offset` from P_0's tip. With `anchored_end` set,
+the chain is rooted at that end-tip instead, whose root body carries a ball
+joint at the tip: attached to a fixed body (see `props.Anchor`), that
+end-tip is pinned exactly, without a soft equality constraint, and the DLO
+grows from it along local +x.
+
+Each ball joint sits at the end of its segment nearer the root and rotates
+that segment relative to its parent.
 
 Physical defaults are the centres of the paper's Table "DLO parameter
 randomization range"; the joint damping is ours (the paper gives none).
@@ -122,20 +132,36 @@ class DLO(composer.Entity):
     self._mjcf_root.default.joint.set_attributes(
         type='ball', stiffness=stiffness, damping=damping)
 
-    order = list(range(self._num_segments))
-    if anchored_end == 'last':
-      order.reverse()
+    n = self._num_segments
+    # Chains hanging from the root, each in order from the root outwards.
+    # `_sign[i]`: +1 where segment i extends along its body's +x from the
+    # body's origin (its joint), -1 where it extends along -x.
+    if anchored_end == 'first':
+      self._root_index = 0
+      chains = [list(range(n))]
+    elif anchored_end == 'last':
+      self._root_index = n - 1
+      chains = [list(reversed(range(n)))]
+    else:
+      self._root_index = n // 2
+      chains = [list(range(n // 2, n)), list(reversed(range(n // 2)))]
+    self._sign = {}
     bodies, joints, keypoints = {}, {}, {}
-    parent = self._mjcf_root.worldbody
-    for position_in_chain, index in enumerate(order):
-      body = parent.add('body', name=f'segment_{index:02d}')
-      if position_in_chain > 0 or anchored_end is not None:
-        joints[index] = body.add('joint', name=f'joint_{index:02d}')
-      body.add('geom', name=f'capsule_{index:02d}')
-      keypoints[index] = body.add(
-          'site', name=f'keypoint_{index:02d}', rgba=[1, 1, 1, 1], group=4)
-      bodies[index] = body
-      parent = body
+    for chain_number, chain in enumerate(chains):
+      parent = (self._mjcf_root.worldbody if chain_number == 0
+                else bodies[self._root_index])
+      for index in chain:
+        body = parent.add('body', name=f'segment_{index:02d}')
+        if index != self._root_index or anchored_end is not None:
+          joints[index] = body.add('joint', name=f'joint_{index:02d}')
+        body.add('geom', name=f'capsule_{index:02d}')
+        keypoints[index] = body.add(
+            'site', name=f'keypoint_{index:02d}', rgba=[1, 1, 1, 1], group=4)
+        bodies[index] = body
+        # Along the chain from P_0 towards P_{n-1} grows along +x.
+        self._sign[index] = (-1.0 if anchored_end is None
+                             and index < self._root_index else 1.0)
+        parent = body
     # End-tip sites: P_0's outer tip and P_{n-1}'s outer tip.
     self._first_tip = bodies[0].add('site', name='tip_first', size=[0.005])
     self._last_tip = bodies[self._num_segments - 1].add(
@@ -167,15 +193,24 @@ class DLO(composer.Entity):
     self._segment_length = segment
     self._mjcf_root.default.geom.set_attributes(
         size=[radius], mass=mass / self._num_segments)
-    root = self._mjcf_root.worldbody.body[0]
-    for body in self._bodies:
-      body.pos = [0, 0, 0] if body is root else [segment, 0, 0]
-      body.geom[0].fromto = [radius, 0, 0, segment - radius, 0, 0]
-    for site in self._keypoint_sites:
-      site.pos = [segment / 2, 0, 0]
-      site.size = [radius * 0.3]
+    root = self._root_index
+    for index, body in enumerate(self._bodies):
+      sign = self._sign[index]
+      # A body's origin is its joint: the far end of its parent segment, or
+      # (the first body of the chain hanging towards P_0) the root's origin.
+      parent_is_root_across = (self._anchored_end is None
+                               and index == root - 1)
+      if index == root or parent_is_root_across:
+        body.pos = [0, 0, 0]
+      else:
+        body.pos = [sign * segment, 0, 0]
+      body.geom[0].fromto = [sign * radius, 0, 0,
+                             sign * (segment - radius), 0, 0]
+      self._keypoint_sites[index].pos = [sign * segment / 2, 0, 0]
+      self._keypoint_sites[index].size = [radius * 0.3]
     anchored_last = self._anchored_end == 'last'
-    self._first_tip.pos = [segment if anchored_last else 0.0, 0, 0]
+    self._first_tip.pos = [0.0 if self._anchored_end == 'first'
+                           else self._sign[0] * segment, 0, 0]
     self._last_tip.pos = [0.0 if anchored_last else segment, 0, 0]
     return True
 
@@ -213,8 +248,28 @@ class DLO(composer.Entity):
 
   @property
   def root_body(self):
-    """The chain's root: segment 0, or the anchored end's segment."""
+    """The chain's root: the middle segment n // 2 of a free DLO, or the
+    anchored end's segment."""
     return self._mjcf_root.worldbody.body[0]
+
+  @property
+  def root_index(self):
+    """Keypoint index of the root body's segment."""
+    return self._root_index
+
+  @property
+  def root_offset(self):
+    """Arc length (m) from P_0's tip to the root body's origin: 0 ('first'),
+    `root_index` segments (free) or the whole length ('last')."""
+    if self._anchored_end == 'last':
+      return self._num_segments * self._segment_length
+    return self._root_index * self._segment_length
+
+  @property
+  def root_direction_sign(self):
+    """+1 where the root body's +x points from P_0 towards P_{n-1}, -1 where
+    it points back (anchored at 'last')."""
+    return -1.0 if self._anchored_end == 'last' else 1.0
 
   @property
   def bodies(self):

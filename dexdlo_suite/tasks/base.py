@@ -492,18 +492,16 @@ class DLOGoalTask(composer.Task):
     quats = np.array([_axis_angle_to_quat(r) for r in rotations])
     physics.bind(self._dlo.joints).qpos = quats.ravel()
     physics.bind(self._dlo.joints).qvel = 0.0
-    if self._config.anchored_end == 'last':
-      root_tip = first_tip + self._dlo.num_segments * self._dlo.segment_length * along
-      root_direction = -along
-    else:
-      root_tip, root_direction = first_tip, along
-    root_quat = _quat_x_to(root_direction)
+    # The root body's origin: the pinned tip of an anchored DLO, or the
+    # joint before the middle segment of a free one (see dlo.DLO).
+    root_origin = first_tip + self._dlo.root_offset * along
+    root_quat = _quat_x_to(self._dlo.root_direction_sign * along)
     if self._anchor is None:
-      self._dlo.set_pose(physics, position=root_tip, quaternion=root_quat)
+      self._dlo.set_pose(physics, position=root_origin, quaternion=root_quat)
       self._dlo.set_velocity(physics, velocity=np.zeros(3),
                              angular_velocity=np.zeros(3))
     else:
-      self._anchor.set_pose(physics, position=root_tip)
+      self._anchor.set_pose(physics, position=root_origin)
       physics.bind(mjcf_attachment_frame(self._dlo)).quat = root_quat
 
   # --- Stepping. ---
