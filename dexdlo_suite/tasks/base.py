@@ -508,8 +508,8 @@ class DLOGoalTask(composer.Task):
 
   def before_step(self, physics, action, random_state):
     target = self._validated_target(action)
-    self._warning_counts = physics.data.warning.number[
-        _DIVERGENCE_WARNINGS].copy()
+    self._warning_counts = self._warning_numbers(physics)[
+        _DIVERGENCE_WARNINGS]
     action_noise = randomization.ACTION_NOISE_SIGMA * self._noise_fraction
     if action_noise > 0:
       target = target + random_state.normal(0.0, action_noise,
@@ -582,6 +582,14 @@ class DLOGoalTask(composer.Task):
     self._reward = float(sum(terms.values()))
     self._dropped = dropped
 
+  def _warning_numbers(self, physics):
+    """physics.data.warning.number, looked up once per MjData."""
+    data = physics.data
+    if getattr(self, '_warning_data', None) is not data:
+      self._warning_data = data
+      self._warning_number_view = data.warning.number
+    return self._warning_number_view
+
   def _divergence(self, physics):
     """Why the physics of this step cannot be trusted, or None.
 
@@ -590,15 +598,20 @@ class DLOGoalTask(composer.Task):
     drops contacts. Any of those warnings during the step, or a non-finite
     or huge state, ends the episode.
     """
-    counts = physics.data.warning.number[_DIVERGENCE_WARNINGS]
+    counts = self._warning_numbers(physics)[_DIVERGENCE_WARNINGS]
     new = np.flatnonzero(counts > self._warning_counts)
     if new.size:
       return 'MuJoCo warning ' + ', '.join(
           _DIVERGENCE_WARNINGS_NAMES[i] for i in new)
     qpos, qvel = physics.data.qpos, physics.data.qvel
+    # Fast path: a finite sum means every element is finite (a NaN or an
+    # infinity propagates; finite MuJoCo states are far from overflowing).
+    speed = np.max(np.abs(qvel), initial=0.0)
+    if np.isfinite(qpos.sum()) and speed <= MAX_STATE_SPEED:
+      return None
     if not (np.all(np.isfinite(qpos)) and np.all(np.isfinite(qvel))):
       return 'non-finite state'
-    if np.max(np.abs(qvel), initial=0.0) > MAX_STATE_SPEED:
+    if speed > MAX_STATE_SPEED:
       return f'speed above {MAX_STATE_SPEED:g}'
     return None
 
@@ -634,21 +647,46 @@ class DLOGoalTask(composer.Task):
           | (self._dlo_geom_mask[geom2] & self._hand_geom_mask[geom1])))
 
   def _measure(self, physics):
-    site_xpos = physics.data.site_xpos
+    """The `StepState` of now; also computes every observable's value once
+    (`_observation_values`, fresh arrays each step, which the observables
+    return and composer copies)."""
+    data = physics.data
+    site_xpos = data.site_xpos
     keypoints = site_xpos[self._keypoint_ids]
     palm = site_xpos[self._palm_id].copy()
+    fingertips = site_xpos[self._fingertip_ids]
     controlled, disabled = geometry.contact_states(
         keypoints, site_xpos[self._surface_point_ids])
-    return StepState(
-        hand_qpos=physics.data.qpos[self._hand_qpos_ids],
-        hand_qvel=physics.data.qvel[self._hand_dof_ids],
+    controlled_keypoint = keypoints[self._config.controlled_keypoint]
+    state = StepState(
+        hand_qpos=data.qpos[self._hand_qpos_ids],
+        hand_qvel=data.qvel[self._hand_dof_ids],
         keypoints=keypoints,
-        fingertips=site_xpos[self._fingertip_ids],
+        fingertips=fingertips,
         palm=palm,
-        distance=self.goal_distance(
-            keypoints[self._config.controlled_keypoint], self._goal),
+        distance=self.goal_distance(controlled_keypoint, self._goal),
         controlled=controlled,
         disabled=disabled)
+    observed = keypoints[self._observed_slice]
+    to_palm = palm - observed
+    to_fingertips = observed[:, None] - fingertips[None]
+    # sqrt of the sum of squares over the last axis: what np.linalg.norm(x,
+    # axis=-1) computes, bit for bit, without its per-call overhead.
+    self._observation_values = {
+        'hand_joint_positions': state.hand_qpos,
+        'hand_joint_velocities': state.hand_qvel,
+        'dlo_keypoint_positions': observed.ravel(),
+        'fingertip_positions': fingertips.ravel(),
+        'palm_position': palm,
+        'dlo_to_palm_vectors': to_palm.ravel(),
+        'dlo_to_palm_distances': np.sqrt(
+            np.add.reduce(to_palm * to_palm, axis=-1)),
+        'dlo_to_fingertip_distances': np.sqrt(np.add.reduce(
+            to_fingertips * to_fingertips, axis=-1)).ravel(),
+        'keypoint_to_goal_distance': np.array([state.distance]),
+        'keypoint_to_goal_vector': self._goal - controlled_keypoint,
+    }
+    return state
 
   def get_reward(self, physics):
     del physics
@@ -703,40 +741,21 @@ class DLOGoalTask(composer.Task):
     four observables the paper's noise table names, scaled by the episode's
     `noise_fraction`; observables derived from keypoints are computed from
     the true state."""
-    observed = (self._observed_keypoints
-                if len(self._observed_keypoints) < self._dlo.num_segments
-                else slice(None))
+    self._observed_slice = (
+        self._observed_keypoints
+        if len(self._observed_keypoints) < self._dlo.num_segments
+        else slice(None))
 
-    def state():
-      return self._step_state
+    def measured(name):
+      # The value `_measure` computed at the last control step. Composer
+      # copies what an observable returns, so observations never share
+      # memory with the task's state or with each other.
+      return lambda physics: self._observation_values[name]
 
-    def keypoints():
-      return state().keypoints[observed]
-
-    def to_palm():
-      return state().palm - keypoints()
-
-    def controlled_keypoint():
-      return state().keypoints[self._config.controlled_keypoint]
-
-    callables = {
-        'hand_joint_positions': lambda physics: state().hand_qpos.copy(),
-        'hand_joint_velocities': lambda physics: state().hand_qvel.copy(),
-        'dlo_keypoint_positions': lambda physics: keypoints().ravel(),
-        'fingertip_positions': lambda physics: state().fingertips.ravel(),
-        'palm_position': lambda physics: state().palm.copy(),
-        'goal_position': lambda physics: self._goal.copy(),
-        'dlo_to_palm_vectors': lambda physics: to_palm().ravel(),
-        'dlo_to_palm_distances':
-            lambda physics: np.linalg.norm(to_palm(), axis=-1),
-        'dlo_to_fingertip_distances': lambda physics: np.linalg.norm(
-            keypoints()[:, None] - state().fingertips[None], axis=-1).ravel(),
-        'keypoint_to_goal_distance':
-            lambda physics: np.array([state().distance]),
-        'keypoint_to_goal_vector':
-            lambda physics: self._goal - controlled_keypoint(),
-        'previous_action': lambda physics: self._previous_target.copy(),
-    }
+    callables = {name: measured(name) for name in OBSERVATION_NAMES}
+    callables['goal_position'] = lambda physics: self._goal.copy()
+    callables['previous_action'] = (
+        lambda physics: self._previous_target.copy())
     removed = {name for ablation in self._observation_ablations
                for name in _REMOVED_OBSERVATIONS[ablation]}
     noise_scale = lambda: self._noise_fraction
