@@ -80,9 +80,16 @@ _DEVICE = flags.DEFINE_string('device', 'auto', 'torch device (SB3 default: '
 _PROGRESS_BAR = flags.DEFINE_bool('progress_bar', True,
                                   'Show a progress bar (tqdm + rich).')
 _TORCH_THREADS = flags.DEFINE_integer(
-    'torch_threads', 1, 'torch CPU threads (0: torch\'s default, one per '
-    'core). 1 matches the paper\'s single core; on a shared machine more '
-    'threads than free cores slow the update down many times over.',
+    'torch_threads', 1, 'torch CPU threads while collecting rollouts (0: one '
+    'per core): batch-1 inference beside the environment is fastest on one '
+    'thread. See --update_threads for the PPO update.',
+    lower_bound=0)
+_UPDATE_THREADS = flags.DEFINE_integer(
+    'update_threads', 0, 'torch CPU threads during the PPO update only (0: '
+    'one per core). The environments are idle during the update, so it can '
+    'use every core: on the 2-core build machine 2 threads made the update '
+    '1.55x faster than 1 (but 6x slower while another job held a core; then '
+    'pass 1). An execution setting: the PPO computation is the same.',
     lower_bound=0)
 _PLOT = flags.DEFINE_bool('plot', True, 'Write curves.png at the end.')
 
@@ -322,6 +329,7 @@ class Trainer:
 def _callback(trainer):
   """The SB3 callback that times, logs, evaluates and checkpoints."""
   from stable_baselines3.common import callbacks  # pylint: disable=g-import-not-at-top
+  import torch  # pylint: disable=g-import-not-at-top
 
   class TrainingCallback(callbacks.BaseCallback):
     """Work between PPO iterations, when the policy has just been updated."""
@@ -333,7 +341,14 @@ def _callback(trainer):
       self._rollout_start = None
       self._steps_at_rollout_start = self.num_timesteps
 
+    def _set_threads(self, key):
+      """Rollouts run batch-1 inference beside the environment; updates run
+      alone: each phase gets its own torch thread count (0: one per core)."""
+      threads = trainer.config.get(key, trainer.config['torch_threads'])
+      torch.set_num_threads(threads or os.cpu_count())
+
     def _on_rollout_start(self):
+      self._set_threads('torch_threads')
       now = time.time()
       if self._rollout_end is not None:
         self._timing['update'] += now - self._rollout_end
@@ -354,6 +369,7 @@ def _callback(trainer):
       return True
 
     def _on_rollout_end(self):
+      self._set_threads('update_threads')
       self._rollout_end = time.time()
       self._timing['rollout'] += self._rollout_end - self._rollout_start
       trainer.wall_seconds += self._rollout_end - self._rollout_start
@@ -399,6 +415,7 @@ def _config_from_flags():
       max_episode_steps=_MAX_EPISODE_STEPS.value,
       ppo_kwargs=ppo_kwargs_from_flags(), device=_DEVICE.value,
       progress_bar=_PROGRESS_BAR.value, torch_threads=_TORCH_THREADS.value,
+      update_threads=_UPDATE_THREADS.value,
       plot=_PLOT.value)
 
 
