@@ -1,7 +1,7 @@
 """Physical fidelity of the chosen simulation settings (`assets/arena.xml`).
 
 Each test is a physical check that a faster setting must also pass before it
-is taken (issue "Speed", notes/speed.md): the DLO stays connected, does not
+is taken (BUILD_NOTES.md, "Physics settings"): the DLO stays connected, does not
 stretch under the 0.4 kg weight, lies still on the palm, is held by a closed
 hand against gravity, and does not sink into what it rests on.
 
