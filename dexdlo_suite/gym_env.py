@@ -29,9 +29,8 @@ Layers, inside out:
    - actions in [-1, 1]^20, mapped affinely onto the actuators' control
      ranges (-1 -> lower limit, +1 -> upper limit); the task then applies
      its 0.4 rad change limit;
-   - `info`: `is_success`, `is_failure`, `reward_terms`, `step_count` and,
-     when the task has a curriculum (`curriculum_state`),
-     `curriculum_successes`.
+   - `info`: `is_success`, `is_failure`, `failure_reason`, `reward_terms`,
+     `step_count` and `curriculum_successes`.
 """
 
 
@@ -236,6 +235,8 @@ class DexDLOEnv(gymnasium.Env):
     info = dict(shimmy_info)
     info['is_success'] = bool(task.success)
     info['is_failure'] = bool(task.failure)
+    # Why it failed: 'dropped', 'disabled_too_long', 'physics_divergence'.
+    info['failure_reason'] = task.failure_reason
     info['reward_terms'] = task.reward_terms
     info['step_count'] = int(task.step_count)
     count = curriculum_success_count(task)

@@ -210,3 +210,16 @@ def test_same_seed_same_episode_in_a_subprocvecenv_worker():
   finally:
     workers.close()
   np.testing.assert_array_equal(np.array(observed), np.array(expected))
+
+
+def test_divergence_reaches_gymnasium_as_a_terminated_failure_with_reason():
+  from dexdlo_suite import gym_env  # pylint: disable=g-import-not-at-top
+  env = gym_env.make_env('grab_left')
+  env.reset(seed=0)
+  physics = env.unwrapped.dm_env.physics
+  physics.bind(env.unwrapped.task.dlo.joints[3]).qvel = 1e9
+  observation, reward, terminated, truncated, info = env.step(np.zeros(20))
+  assert terminated and not truncated
+  assert info['is_failure'] and info['failure_reason'] == 'physics_divergence'
+  assert reward == 0.0 and np.all(np.isfinite(observation))
+  env.close()
