@@ -12,8 +12,7 @@ the actuators' control ranges; the task then applies its 0.4 rad limit):
 - `overhead`: (env time - physics time) / physics time, everything that is not
   physics (composer, observables, reward, contact-state tests);
 - `gym_steps_per_s`: the Gymnasium adapter with the 4-frame stack
-  (`dexdlo_suite.gym_env.make_env`; a minimal local adapter if that module is
-  missing, noted in the output);
+  (`dexdlo_suite.gym_env.make_env`);
 - `reset_ms` and `reset_recompile_ms`: `env.reset()` without and with a model
   recompile (`recompile_mjcf_every_episode=True`);
 - `peak_rss_mb` (one environment in a fresh process, VmHWM) and
@@ -270,69 +269,10 @@ def measure_memory(task_name):
   return {'peak_rss_mb': peak / 1024, 'env_rss_mb': (peak - imported) / 1024}
 
 
-# --- The Gymnasium adapter (or a minimal stand-in). ---
-
-
-class _LocalGymAdapter:
-  """Stand-in for `dexdlo_suite.gym_env` when it is missing: flat float32
-  observations, 4-frame stack, [-1, 1] actions (the same per-step work)."""
-
-  def __init__(self, task_name, seed, frames=4):
-    import gymnasium  # pylint: disable=g-import-not-at-top
-    self._env = suite.load('dexdlo', task_name,
-                           environment_kwargs={'random_state': seed})
-    spec = self._env.action_spec()
-    self._low, self._high = spec.minimum, spec.maximum
-    size = sum(int(np.prod(s.shape))
-               for s in self._env.observation_spec().values())
-    self._stack = np.zeros((frames, size), np.float32)
-    self.observation_space = gymnasium.spaces.Box(
-        -np.inf, np.inf, (frames * size,), np.float32)
-    self.action_space = gymnasium.spaces.Box(-1.0, 1.0, spec.shape,
-                                             np.float32)
-
-  def _frame(self, timestep):
-    return np.concatenate([np.ravel(v) for v in timestep.observation.values()])
-
-  def reset(self, *, seed=None, options=None):
-    del seed, options
-    self._stack[:] = self._frame(self._env.reset())
-    return self._stack.ravel().copy(), {}
-
-  def step(self, action):
-    native = self._low + (np.asarray(action) + 1) / 2 * (self._high - self._low)
-    timestep = self._env.step(native)
-    self._stack[1:] = self._stack[:-1]
-    self._stack[0] = self._frame(timestep)
-    last = timestep.last()
-    terminated = last and timestep.discount == 0
-    return (self._stack.ravel().copy(), float(timestep.reward), terminated,
-            last and not terminated, {})
-
-  def close(self):
-    pass
-
-
-def _gym_adapter_source():
-  try:
-    from dexdlo_suite import gym_env  # pylint: disable=g-import-not-at-top
-    return 'dexdlo_suite.gym_env.make_env', gym_env
-  except ImportError:
-    return 'local stand-in (dexdlo_suite.gym_env missing)', None
-
-
 def make_gym_env(task_name, seed):
-  """A Gymnasium environment of the task (picklable for SubprocVecEnv)."""
-  _, gym_env = _gym_adapter_source()
-  if gym_env is not None:
-    return gym_env.make_env(task_name,
-                            environment_kwargs={'random_state': seed})
-  import gymnasium  # pylint: disable=g-import-not-at-top
-
-  class Adapter(_LocalGymAdapter, gymnasium.Env):
-    pass
-
-  return Adapter(task_name, seed)
+  """The task's Gymnasium environment (picklable for SubprocVecEnv)."""
+  from dexdlo_suite import gym_env  # pylint: disable=g-import-not-at-top
+  return gym_env.make_env(task_name, environment_kwargs={'random_state': seed})
 
 
 def measure_gym(task_name, seed, steps):
@@ -434,7 +374,6 @@ def benchmark_task(task_name):
     profiler.disable()
     print(f'--- cProfile of {task_name} (tottime) ---')
     pstats.Stats(profiler).sort_stats('tottime').print_stats(20)
-  result['gym_adapter'], _ = _gym_adapter_source()
   result['gym_steps_per_s'] = measure_gym(task_name, seed,
                                           max(10, _STEPS.value // 2))
   result.update(measure_resets(task_name, seed, _RESETS.value))

@@ -462,8 +462,8 @@ class DLOGoalTask(composer.Task):
     self._failure = False
     self._failure_reason = None
     self._divergence_cause = None
-    self._warning_counts = physics.data.warning.number[
-        _DIVERGENCE_WARNINGS].copy()
+    self._warning_counts = self._warning_numbers(physics)[
+        _DIVERGENCE_WARNINGS]
     self._reward = 0.0
     self._reward_terms = {}
     self._step_state = self._measure(physics)
