@@ -74,14 +74,17 @@ _PPO = flags.DEFINE_boolean(
     'ppo', False, 'Also time one SB3 PPO iteration (2048 steps, paper '
     'network) on the first task and project 1e6 steps.')
 _TORCH_THREADS = flags.DEFINE_integer(
-    'torch_threads', None, 'torch.set_num_threads for --ppo (default: '
-    'torch\'s own choice).')
+    'torch_threads', None, 'torch threads of --ppo\'s rollout, as '
+    'agents.train\'s flag of the same name (default: automatic).',
+    lower_bound=0)
+_UPDATE_THREADS = flags.DEFINE_integer(
+    'update_threads', 0, 'torch threads of --ppo\'s update, as '
+    'agents.train\'s flag (0: one per core).', lower_bound=0)
 _OUTPUT = flags.DEFINE_string('output', None, 'Where to write the JSON.')
 
 PHYSICS_SUBSTEPS = 5  # 10 ms control step / 2 ms physics step.
 PPO_TOTAL_STEPS = 1_000_000  # the paper's training length per run.
 PPO_N_STEPS = 2048  # SB3's default rollout length.
-PPO_NET_ARCH = (1024, 512, 128)  # paper Sec. "DexDLO Framework".
 
 
 def random_actions(action_spec, random_state, num):
@@ -311,39 +314,42 @@ def measure_vec(task_name, seed, n_envs, steps):
 
 
 def measure_ppo(task_name, seed, env_steps_per_s):
-  """Times one PPO iteration (rollout, then update) and projects 1e6 steps."""
+  """Times PPO iterations (rollout, then update) as agents.train runs them
+  (agents.ppo, the same thread settings) and projects 1e6 steps from the
+  second one (the first includes warm-up)."""
   # pylint: disable=g-import-not-at-top
-  import stable_baselines3
   from stable_baselines3.common import callbacks
   from stable_baselines3.common import vec_env
   import torch
+  from agents import ppo
   # pylint: enable=g-import-not-at-top
-  if _TORCH_THREADS.value:
-    torch.set_num_threads(_TORCH_THREADS.value)
-  marks = {}
+  rollout_threads = ppo.rollout_threads(_TORCH_THREADS.value, n_envs=1)
+  update_threads = ppo.update_threads(_UPDATE_THREADS.value)
+  marks = []
 
   class Marks(callbacks.BaseCallback):
 
     def _on_rollout_start(self):
-      marks.setdefault('rollout_start', time.perf_counter())
+      torch.set_num_threads(rollout_threads)
+      marks.append(time.perf_counter())
 
     def _on_rollout_end(self):
-      marks['rollout_end'] = time.perf_counter()
+      torch.set_num_threads(update_threads)
+      marks.append(time.perf_counter())
 
     def _on_step(self):
       return True
 
+    def _on_training_end(self):
+      marks.append(time.perf_counter())
+
   env = vec_env.DummyVecEnv([functools.partial(make_gym_env, task_name, seed)])
-  model = stable_baselines3.PPO(
-      'MlpPolicy', env, seed=seed, device='cpu', n_steps=PPO_N_STEPS,
-      policy_kwargs=dict(net_arch=dict(pi=list(PPO_NET_ARCH),
-                                       vf=list(PPO_NET_ARCH)),
-                         activation_fn=torch.nn.ReLU))
-  model.learn(total_timesteps=PPO_N_STEPS, callback=Marks())
-  end = time.perf_counter()
+  model = ppo.make_ppo(env, seed=seed, n_steps=PPO_N_STEPS)
+  model.learn(total_timesteps=2 * PPO_N_STEPS, callback=Marks())
   env.close()
-  rollout = marks['rollout_end'] - marks['rollout_start']
-  update = end - marks['rollout_end']
+  # marks: start, end of rollout 1, start, end of rollout 2, end.
+  rollout = marks[3] - marks[2]
+  update = marks[4] - marks[3]
   iterations = PPO_TOTAL_STEPS / PPO_N_STEPS
   return {
       'rollout_s_per_2048': rollout,
@@ -351,7 +357,8 @@ def measure_ppo(task_name, seed, env_steps_per_s):
       'rollout_steps_per_s': PPO_N_STEPS / rollout,
       'projected_1e6_minutes_1env': iterations * (rollout + update) / 60,
       'projected_1e6_minutes_env_only': PPO_TOTAL_STEPS / env_steps_per_s / 60,
-      'torch_threads': torch.get_num_threads(),
+      'rollout_threads': rollout_threads,
+      'update_threads': update_threads,
   }
 
 

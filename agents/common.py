@@ -2,8 +2,9 @@
 
 - Task keyword arguments: parsed from JSON and checked against the task.
 - Checkpoints: one zip per checkpoint, `checkpoints/ckpt_<step>.zip`, that
-  `stable_baselines3.PPO.load` reads as it is (policy, value function and
-  optimizer state), plus one extra entry, `dexdlo_training_state.pkl`, with
+  `agents.ppo.PPO.load` reads as it is (policy, value function and
+  optimizer state; `stable_baselines3.PPO.load` reads it too, for
+  prediction), plus one extra entry, `dexdlo_training_state.pkl`, with
   what SB3 does not save: the step counter, the training configuration, RNG
   states (python, numpy, torch, action space, every environment's composer
   random state) and the tasks' curriculum states. A checkpoint is written to
@@ -289,7 +290,7 @@ def policy_from_checkpoint(path, dm_env):
   """A `TimeStep -> joint targets` callable running a PPO checkpoint on a
   DexDLO composer environment (deterministic actions, the adapter's frame
   stack and action scaling). `path`: a checkpoint file or a log directory."""
-  import stable_baselines3  # pylint: disable=g-import-not-at-top
-  model = stable_baselines3.PPO.load(resolve_checkpoint(path), device='cpu')
+  from agents import ppo  # pylint: disable=g-import-not-at-top
+  model = ppo.PPO.load(resolve_checkpoint(path), device='cpu')
   return gym_env.DmEnvPolicy(
       dm_env, lambda o: model.predict(o, deterministic=True)[0])

@@ -57,11 +57,11 @@ def evaluate_checkpoint(path, episodes, seed, initial_successes=None,
                         max_episode_steps=None):
   """Runs one checkpoint; returns its summary dict (JSON-ready)."""
   # pylint: disable=g-import-not-at-top
-  import stable_baselines3
   from agents import common
+  from agents import ppo
+  import torch
   # pylint: enable=g-import-not-at-top
-  import torch  # pylint: disable=g-import-not-at-top
-  torch.set_num_threads(1)  # Batch-1 inference: one thread is fastest.
+  torch.set_num_threads(ppo.rollout_threads(None, n_envs=1))
   state = common.load_training_state(path)
   config = state['config']
   task_kwargs, used_successes = _task_kwargs(config, initial_successes)
@@ -69,7 +69,7 @@ def evaluate_checkpoint(path, episodes, seed, initial_successes=None,
   env = common.make_env(config['task'], task_kwargs, limit)
   if used_successes is None:
     env.set_curriculum_state(state['rng']['curricula'][0])
-  model = stable_baselines3.PPO.load(path, device='cpu')
+  model = ppo.PPO.load(path, device='cpu')
   predict = lambda o: model.predict(o, deterministic=True)[0]
   results = common.run_episodes(env, predict, episodes, seed=seed)
   env.close()

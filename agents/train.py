@@ -7,6 +7,9 @@ PPO with its default hyperparameters except the MLP, 1024-512-128 ReLU units
 for both the policy and the value function; 1e6 environment steps; one
 environment; evaluation every 1e4 steps. Every deviation is a flag whose
 default is the paper's setting (`--ppo_*`, `--n_envs`, `--max_episode_steps`).
+The PPO is `agents.ppo.PPO`: SB3's, with the same settings and formulas,
+computed faster (a rollout's critic values in one batch, fused Adam; see
+agents/ppo.py and its equivalence tests in tests/test_ppo.py).
 
 Evaluations and checkpoints happen between PPO iterations (every
 `n_steps * n_envs` = 2048 steps by default), at the first iteration boundary
@@ -80,10 +83,11 @@ _DEVICE = flags.DEFINE_string('device', 'auto', 'torch device (SB3 default: '
 _PROGRESS_BAR = flags.DEFINE_bool('progress_bar', True,
                                   'Show a progress bar (tqdm + rich).')
 _TORCH_THREADS = flags.DEFINE_integer(
-    'torch_threads', 1, 'torch CPU threads while collecting rollouts (0: one '
-    'per core): batch-1 inference beside the environment is fastest on one '
-    'thread. See --update_threads for the PPO update.',
-    lower_bound=0)
+    'torch_threads', None, 'torch CPU threads while collecting rollouts (0: '
+    'one per core; default: one per core with --n_envs=1, where the other '
+    'cores idle during batch-1 inference, else 1, so that SubprocVecEnv '
+    'workers keep their cores). See --update_threads for the PPO update. An '
+    'execution setting: the PPO computation is the same.', lower_bound=0)
 _UPDATE_THREADS = flags.DEFINE_integer(
     'update_threads', 0, 'torch CPU threads during the PPO update only (0: '
     'one per core). The environments are idle during the update, so it can '
@@ -93,18 +97,10 @@ _UPDATE_THREADS = flags.DEFINE_integer(
     lower_bound=0)
 _PLOT = flags.DEFINE_bool('plot', True, 'Write curves.png at the end.')
 
-NET_ARCH = (1024, 512, 128)  # hidden units (paper Sec. "DexDLO Framework").
 EVAL_SEED_OFFSET = 10_000  # the evaluation env's seed is seed + this.
 # Settings that a resumed run must share with its checkpoint.
 _RESUME_KEYS = ('task', 'task_kwargs', 'n_envs', 'max_episode_steps',
                 'ppo_kwargs', 'seed')
-
-
-def policy_kwargs():
-  """The paper's MLP: 1024-512-128, ReLU, separate policy and value nets."""
-  import torch  # pylint: disable=g-import-not-at-top
-  return dict(net_arch=dict(pi=list(NET_ARCH), vf=list(NET_ARCH)),
-              activation_fn=torch.nn.ReLU)
 
 
 def ppo_kwargs_from_flags():
@@ -126,17 +122,17 @@ class Trainer:
     # Heavy imports here, so `--help` and flag errors are fast.
     # pylint: disable=g-import-not-at-top
     import numpy as np
-    import stable_baselines3
     from stable_baselines3.common import env_util
     from stable_baselines3.common import logger as sb3_logger
     from stable_baselines3.common import vec_env
     import torch
     from torch.utils import tensorboard
     from agents import common
+    from agents import ppo
     # pylint: enable=g-import-not-at-top
-    self._np, self._torch, self._common = np, torch, common
-    if config['torch_threads']:
-      torch.set_num_threads(config['torch_threads'])
+    self._np, self._torch, self._common, self._ppo = np, torch, common, ppo
+    torch.set_num_threads(
+        ppo.rollout_threads(config['torch_threads'], config['n_envs']))
     self.config = config
     self.logdir = config['logdir']
     os.makedirs(self.logdir, exist_ok=True)
@@ -168,9 +164,9 @@ class Trainer:
         print(f'No checkpoint in {self.logdir}; starting a new run.')
       if os.path.exists(self.metrics_path):
         os.remove(self.metrics_path)
-      self.model = stable_baselines3.PPO(
-          'MlpPolicy', self.env, seed=config['seed'], device=config['device'],
-          policy_kwargs=policy_kwargs(), **config['ppo_kwargs'])
+      self.model = ppo.make_ppo(self.env, seed=config['seed'],
+                                device=config['device'],
+                                **config['ppo_kwargs'])
       self.last_row_step = None
       self.last_checkpoint_step = 0
       self.wall_seconds = 0.0
@@ -187,7 +183,6 @@ class Trainer:
   # --- Resume. ---
 
   def _resume(self, path):
-    import stable_baselines3  # pylint: disable=g-import-not-at-top
     common = self._common
     state = common.load_training_state(path)
     saved = state['config']
@@ -198,7 +193,7 @@ class Trainer:
       raise common.UsageError(
           f'--resume: the flags differ from the checkpoint {path}: '
           + '; '.join(different) + '.')
-    self.model = stable_baselines3.PPO.load(
+    self.model = self._ppo.PPO.load(
         path, env=self.env, device=self.config['device'])
     if self.model.num_timesteps != state['step']:
       raise common.UsageError(
@@ -341,14 +336,18 @@ def _callback(trainer):
       self._rollout_start = None
       self._steps_at_rollout_start = self.num_timesteps
 
-    def _set_threads(self, key):
+    def _set_threads(self, phase):
       """Rollouts run batch-1 inference beside the environment; updates run
-      alone: each phase gets its own torch thread count (0: one per core)."""
-      threads = trainer.config.get(key, trainer.config['torch_threads'])
-      torch.set_num_threads(threads or os.cpu_count())
+      alone: each phase gets its own torch thread count."""
+      ppo = trainer._ppo  # pylint: disable=protected-access
+      config = trainer.config
+      torch.set_num_threads(
+          ppo.rollout_threads(config['torch_threads'], config['n_envs'])
+          if phase == 'rollout'
+          else ppo.update_threads(config.get('update_threads')))
 
     def _on_rollout_start(self):
-      self._set_threads('torch_threads')
+      self._set_threads('rollout')
       now = time.time()
       if self._rollout_end is not None:
         self._timing['update'] += now - self._rollout_end
@@ -369,7 +368,7 @@ def _callback(trainer):
       return True
 
     def _on_rollout_end(self):
-      self._set_threads('update_threads')
+      self._set_threads('update')
       self._rollout_end = time.time()
       self._timing['rollout'] += self._rollout_end - self._rollout_start
       trainer.wall_seconds += self._rollout_end - self._rollout_start

@@ -1,0 +1,138 @@
+"""Stable-Baselines3 PPO with the paper's settings, computed faster on a CPU.
+
+The paper trains with SB3's PPO at its default hyperparameters and a
+1024-512-128 ReLU MLP for both the policy and the value function (Sec.
+"DexDLO Framework"). `make_ppo` builds exactly that. Every hyperparameter
+and every formula is SB3's; two things are computed differently, because on
+the 2-core build machine they were a third of a training run's time:
+
+1. The critic during rollouts. SB3 evaluates V(o_t) at every environment
+   step, batch 1, next to the actor, although nothing in the rollout uses it:
+   actions come from the actor alone, and the values are needed only by GAE
+   after the last step. `DeferredValuePolicy.forward` -- which SB3 calls only
+   in `collect_rollouts` -- skips the critic, and `DeferredValueRolloutBuffer`
+   evaluates it on every stored observation in one batched pass right before
+   GAE. The parameters do not change during a rollout, so these are the same
+   values; only the order of float summation differs (one matrix product
+   instead of 2048 matrix-vector products: relative differences ~1e-7). The
+   actions, their log-probabilities and the torch RNG stream are exactly
+   SB3's. The value of a truncated episode's last observation (timeout
+   bootstrap) and of the rollout's last observation still come from SB3's own
+   `predict_values` calls.
+2. Adam uses torch's fused CPU kernel (`fused=True`): the same algorithm with
+   SB3's lr 3e-4, betas (0.9, 0.999) and eps 1e-5, one pass over memory
+   instead of a dozen.
+
+Measured on the build machine (2 cores, the paper network, 1572 inputs): the
+update of one 2048-step rollout went from 8.1 s to 5.4 s (fused Adam), and
+the per-step inference from 0.84 ms to 0.41 ms (actor only); BUILD_NOTES.md
+"Training time" has the run-level figures.
+
+Load checkpoints written by this module with `PPO.load` from here (plain
+`stable_baselines3.PPO.load` restores a model that predicts correctly but
+cannot collect a rollout, and says so).
+"""
+
+import os
+
+import numpy as np
+import stable_baselines3
+from stable_baselines3.common import buffers
+from stable_baselines3.common import policies
+import torch
+
+NET_ARCH = (1024, 512, 128)  # hidden units, paper Sec. "DexDLO Framework".
+SB3_ADAM_EPS = 1e-5  # what SB3's ActorCriticPolicy passes to Adam by default.
+# Observations per batched critic pass: 2048 x 1024 activations, ~8 MB.
+_VALUE_CHUNK = 2048
+
+
+def policy_kwargs():
+  """The paper's MLP (1024-512-128, ReLU, separate policy and value nets)
+  and SB3's Adam settings with the fused kernel."""
+  return dict(net_arch=dict(pi=list(NET_ARCH), vf=list(NET_ARCH)),
+              activation_fn=torch.nn.ReLU,
+              optimizer_kwargs=dict(eps=SB3_ADAM_EPS, fused=True))
+
+
+class DeferredValuePolicy(policies.ActorCriticPolicy):
+  """SB3's MlpPolicy whose rollout `forward` leaves the values to the buffer.
+
+  `forward` returns NaN values (so that a value nobody filled in cannot go
+  unnoticed); training (`evaluate_actions`), `predict` and `predict_values`
+  are SB3's own.
+  """
+
+  def forward(self, obs, deterministic=False):
+    distribution = self.get_distribution(obs)
+    actions = distribution.get_actions(deterministic=deterministic)
+    log_prob = distribution.log_prob(actions)
+    actions = actions.reshape((-1, *self.action_space.shape))
+    values = torch.full((actions.shape[0], 1), float('nan'),
+                        device=actions.device)
+    return actions, values, log_prob
+
+
+class DeferredValueRolloutBuffer(buffers.RolloutBuffer):
+  """A RolloutBuffer that computes V of every stored observation, batched,
+  before GAE. `value_function` is set by `PPO` (the model's critic)."""
+
+  value_function = None
+
+  def compute_returns_and_advantage(self, last_values, dones):
+    if self.value_function is None:
+      raise RuntimeError(
+          'DeferredValueRolloutBuffer has no value_function: load this '
+          'checkpoint with agents.ppo.PPO.load, not stable_baselines3.PPO.load.')
+    observations = torch.as_tensor(
+        self.observations.reshape((-1, *self.obs_shape)), device=self.device)
+    with torch.no_grad():
+      values = torch.cat([self.value_function(chunk)
+                          for chunk in observations.split(_VALUE_CHUNK)])
+    self.values[:] = values.cpu().numpy().reshape(self.values.shape)
+    if not np.all(np.isfinite(self.values)):
+      raise FloatingPointError('The critic returned a non-finite value.')
+    super().compute_returns_and_advantage(last_values, dones)
+
+
+class PPO(stable_baselines3.PPO):
+  """`stable_baselines3.PPO` with the deferred critic (see module doc)."""
+
+  def __init__(self, policy=DeferredValuePolicy, env=None, **kwargs):
+    kwargs.setdefault('rollout_buffer_class', DeferredValueRolloutBuffer)
+    super().__init__(policy, env, **kwargs)
+
+  def _setup_model(self):
+    super()._setup_model()
+    if isinstance(self.rollout_buffer, DeferredValueRolloutBuffer):
+      self.rollout_buffer.value_function = self.policy.predict_values
+
+
+def _cores():
+  return len(os.sched_getaffinity(0))
+
+
+def rollout_threads(requested, n_envs):
+  """torch threads while collecting rollouts (an execution setting only).
+
+  `requested`: a count, 0 for one per core, or None for automatic: one per
+  core when the environment steps in this process (`n_envs == 1`: the other
+  cores are idle during batch-1 inference, which two threads made 2.1x
+  faster), else 1 (SubprocVecEnv workers need the cores, and OpenMP threads
+  spin-wait on them after each inference).
+  """
+  if requested is None:
+    return _cores() if n_envs == 1 else 1
+  return requested or _cores()
+
+
+def update_threads(requested):
+  """torch threads during the PPO update (0 or None: one per core)."""
+  return requested or _cores()
+
+
+def make_ppo(env, seed, device='cpu', **ppo_kwargs):
+  """The paper's PPO on `env`: SB3 defaults but for the MLP, plus whatever
+  deviations `ppo_kwargs` asks for (n_steps, batch_size, n_epochs, ...)."""
+  return PPO(env=env, seed=seed, device=device,
+             policy_kwargs=policy_kwargs(), **ppo_kwargs)
