@@ -189,9 +189,16 @@ def measure_split(env, actions):
     """(Re)installs the timers: a recompiling reset replaces the physics and
     the observation updater."""
     # pylint: disable=protected-access
-    timed(env._physics, 'step', 'physics')
-    for name in ('update', 'get_observation', 'prepare_for_next_control_step'):
-      timed(env._observation_updater, name, 'observables')
+    if hasattr(env, '_physics_substeps'):
+      # dexdlo_suite.environment's fast step runs the substeps there; a
+      # timer on physics.step would make it fall back to composer's loop.
+      timed(env, '_physics_substeps', 'physics')
+    else:
+      timed(env._physics, 'step', 'physics')
+    for name in ('update', 'get_observation', 'prepare_for_next_control_step',
+                 'update_control_step'):
+      if hasattr(env._observation_updater, name):
+        timed(env._observation_updater, name, 'observables')
     # pylint: enable=protected-access
 
   timed(task, '_measure', 'state_tests')

@@ -1,25 +1,127 @@
 """A `composer.Environment` that recompiles only when the task changed the
-model.
+model, and steps without composer's per-substep Python loop when it can.
 
-composer.Environment either recompiles the MJCF before every episode
-(`recompile_mjcf_every_episode=True`, ~0.05 s each, and it calls
-`initialize_episode_mjcf` only then) or never after the first reset. The
-DexDLO curriculum changes the DLO's length, radius and mass -- compiled
+Recompiling on need: composer.Environment either recompiles the MJCF before
+every episode (`recompile_mjcf_every_episode=True`, ~0.05 s each, and it
+calls `initialize_episode_mjcf` only then) or never after the first reset.
+The DexDLO curriculum changes the DLO's length, radius and mass -- compiled
 quantities -- in some episodes only (none below 10 successes). This
 environment calls the task's `initialize_episode_mjcf` before every episode
 and recompiles only when the task's `mjcf_changed` says the model differs
 from the compiled one; with `recompile_mjcf_every_episode=True`, or a task
 without `mjcf_changed`, it behaves exactly as composer.Environment.
 
+Fast stepping (`fast_step=True`, the default): a control step is 5 physics
+substeps, and composer runs each through Python -- the substep hooks, a
+`physics.step()` with its warning-checking context manager, and an
+observation update that, with the DexDLO observables (buffer size 1, no
+delay, updated every substep), never computes anything until the last one.
+`Environment.step` gives the same results, bit for bit, with the substeps'
+MuJoCo calls (`mj_step2`, `mj_step1`, exactly what `physics.step()` runs
+for a legacy step) in one tight loop, a check of the warning counters after
+each substep, and one observation update at the end. It does so only when
+every condition below holds at that step, and otherwise runs
+`composer.Environment.step` itself:
+
+- no substep hooks: the task's `before_substep` and `after_substep` are
+  composer.Task's own no-ops, and no entity or extra hook (`add_extra_hook`)
+  runs at substeps;
+- the physics steps the way the loop does: dm_control's own `step` (not
+  overridden by a subclass or patched on the instance, as a profiler would),
+  `legacy_step=True`, an integrator other than RK4;
+- every enabled observable has `update_interval=1`, `delay=0` and
+  `buffer_size=1`, plain numbers (not `Variation`s), and there are at least
+  2 substeps: then composer's updater schedules each observable exactly once,
+  at the last substep, after `after_step` (fixed at each reset, when composer
+  builds its buffers; see `_Updater`).
+
+Divergence keeps composer's semantics: the substep whose MuJoCo warning
+counters grew raises the same `PhysicsError` (through the physics' own
+`check_invalid_state`), the remaining substeps are skipped, and the
+observation updater then takes exactly the updates composer's loop would have
+taken up to that substep -- which decides whether the observation (and its
+noise draws from `random_state`) is taken at all. With
+`raise_exception_on_physics_error=False` (the suite's choice) the episode
+ends with reward 0 and discount 0, as in composer.
+
 A recompile replaces `env.physics`: never keep a reference to it across
 resets (composer's own rule).
 """
 
+from absl import logging
 from dm_control import composer
+from dm_control.composer.observation import updater as updater_module
+from dm_control.mujoco import engine
+from dm_control.rl import control
+import dm_env
+import mujoco
+import numpy as np
+
+_RK4 = int(mujoco.mjtIntegrator.mjINT_RK4)
+_SUBSTEP_HOOKS = ('before_substep', 'after_substep')
+
+
+class _Updater(updater_module.Updater):
+  """composer's observation updater, plus one call that takes a whole
+  control step's updates when they reduce to a single one.
+
+  `fast_ready` (set at every `reset`, which is when the buffers and their
+  schedules are built) says that every enabled observable is updated every
+  substep, undelayed, into a buffer of one: composer's
+  `prepare_for_next_control_step` then schedules each one once, at the
+  control step's last substep, and the earlier `update` calls do nothing but
+  count. `update_control_step` does exactly that bookkeeping: the step
+  counter moves by a control step and each observable's value is computed
+  once, in the same order, into the same buffers.
+  """
+
+  fast_ready = False
+
+  def reset(self, physics, random_state):
+    super().reset(physics, random_state)
+    # `type(...) is int` rejects a Variation (a callable drawn anew) and a
+    # bool; the updater's defaults are these very numbers.
+    self.fast_ready = self._physics_steps_per_control_step >= 2 and all(
+        type(enabled.update_interval) is int  # pylint: disable=unidiomatic-typecheck
+        and enabled.update_interval == updater_module.DEFAULT_UPDATE_INTERVAL
+        and type(enabled.delay) is int  # pylint: disable=unidiomatic-typecheck
+        and enabled.delay == updater_module.DEFAULT_DELAY
+        and type(enabled.buffer_size) is int  # pylint: disable=unidiomatic-typecheck
+        and enabled.buffer_size == 1 and not enabled.update_schedule
+        for enabled in self._enabled_list)
+
+  def update_control_step(self):
+    """The updates of one control step (see the class docstring)."""
+    counter = self._step_counter + self._physics_steps_per_control_step
+    self._step_counter = counter
+    for enabled in self._enabled_list:
+      enabled.buffer.insert(counter, updater_module.DEFAULT_DELAY,
+                            enabled.observation_callable())
 
 
 class Environment(composer.Environment):
-  """composer.Environment with per-episode model changes, compiled on need."""
+  """composer.Environment with per-episode model changes, compiled on need,
+  and a fast control step (see the module docstring)."""
+
+  def __init__(self, task, *args, fast_step=True, **kwargs):
+    """As composer.Environment; `fast_step=False` always steps through
+    composer's own loop (the reference the fast step is tested against)."""
+    self._fast_step = bool(fast_step)
+    self._fast_physics = None
+    super().__init__(task, *args, **kwargs)
+
+  @property
+  def fast_step(self):
+    """Whether `step` may take the fast path (when its conditions hold)."""
+    return self._fast_step
+
+  def _make_observation_updater(self):
+    pad_with_initial_value = (self._delayed_observation_padding
+                              == composer.ObservationPadding.INITIAL_VALUE)
+    return _Updater(self._task.observables,
+                    self._task.physics_steps_per_control_step,
+                    self._strip_singleton_obs_buffer_dim,
+                    pad_with_initial_value)
 
   def _reset_attempt(self):
     changed = getattr(self._task, 'mjcf_changed', None)
@@ -33,3 +135,122 @@ class Environment(composer.Environment):
         self._recompile_physics_and_update_observables()
       self._mjcf_never_compiled = False
     return super()._reset_attempt()
+
+  # --- Fast stepping. ---
+
+  def _can_step_fast(self):
+    """Whether this step may take the fast path (module docstring)."""
+    if not (self._fast_step and self._observation_updater.fast_ready
+            and self._n_sub_steps
+            == self._observation_updater._physics_steps_per_control_step):  # pylint: disable=protected-access
+      return False
+    hooks = self._hooks
+    # pylint: disable=protected-access
+    if (hooks._before_substep.entity_hooks or hooks._before_substep.extra_hooks
+        or hooks._after_substep.entity_hooks
+        or hooks._after_substep.extra_hooks):
+      return False
+    # pylint: enable=protected-access
+    task = self._task
+    for name in _SUBSTEP_HOOKS:
+      if (getattr(getattr(task, name), '__func__', None)
+          is not getattr(composer.Task, name)):
+        return False
+    physics = self._physics
+    physics_type = type(physics)
+    return (physics_type.step is engine.Physics.step
+            and (physics_type._step_with_up_to_date_position_velocity  # pylint: disable=protected-access
+                 is engine.Physics._step_with_up_to_date_position_velocity)  # pylint: disable=protected-access
+            and 'step' not in physics.__dict__
+            and physics.legacy_step
+            and physics.model.ptr.opt.integrator != _RK4)
+
+  def _physics_substeps(self):
+    """The control step's physics substeps: what composer's `_substep` loop
+    runs when there are no substep hooks.
+
+    Each `physics.step()` of a legacy, non-RK4 step is `mj_step2` then
+    `mj_step1`, in a `check_invalid_state` context that raises a
+    `PhysicsError` when a MuJoCo warning counter grew during that substep.
+    Here the counters are compared (as bytes) after each substep; only when
+    they changed does the physics' own `check_invalid_state` judge them,
+    against their values before that substep, so the error (or, under
+    `suppress_physics_errors`, the logged warning) is composer's own.
+
+    Raises:
+      control.PhysicsError: as the substep that raised it would; its index
+        is in `self._failed_substep`.
+    """
+    physics = self._physics
+    if physics is not self._fast_physics:
+      self._fast_physics = physics
+      self._fast_model = physics.model.ptr
+      self._fast_data = physics.data.ptr
+      self._fast_warnings = self._fast_data.warning.number
+    model, data, warnings = (self._fast_model, self._fast_data,
+                             self._fast_warnings)
+    step1, step2 = mujoco.mj_step1, mujoco.mj_step2
+    before = warnings.tobytes()
+    for substep in range(self._n_sub_steps):
+      step2(model, data)
+      step1(model, data)
+      if warnings.tobytes() != before:
+        self._failed_substep = substep
+        self._judge_warnings(physics, warnings, before)
+        before = warnings.tobytes()
+
+  @staticmethod
+  def _judge_warnings(physics, warnings, before):
+    """Runs the physics' `check_invalid_state` over counters that went from
+    `before` (their bytes) to their current values."""
+    now = warnings.copy()
+    warnings[:] = np.frombuffer(before, dtype=warnings.dtype)
+    with physics.check_invalid_state():
+      warnings[:] = now
+
+  def step(self, action):
+    """Updates the environment using the action and returns a `TimeStep`:
+    composer.Environment.step, through the fast path when it can (module
+    docstring)."""
+    if not self._can_step_fast():
+      return super().step(action)
+    if self._reset_next_step:
+      self._reset_next_step = False
+      return self.reset()
+    physics = self._physics_proxy
+    random_state = self._random_state
+    updater = self._observation_updater
+    self._hooks.before_step(physics, action, random_state)
+    try:
+      self._physics_substeps()
+      physics_is_divergent = False
+    except control.PhysicsError as error:
+      # composer's loop would have prepared the updater and updated it after
+      # each substep before the one that failed.
+      updater.prepare_for_next_control_step()
+      for _ in range(self._failed_substep):
+        updater.update()
+      if self._raise_exception_on_physics_error:
+        raise
+      logging.warning(error)
+      physics_is_divergent = True
+    self._hooks.after_step(physics, random_state)
+    if physics_is_divergent:
+      updater.update()
+      reward = 0.0
+      discount = 0.0
+      terminating = True
+    else:
+      updater.update_control_step()
+      task = self._task
+      reward = task.get_reward(physics)
+      discount = task.get_discount(physics)
+      terminating = (task.should_terminate_episode(physics)
+                     or self._physics.time() >= self._time_limit)
+    observation = updater.get_observation()
+    if not terminating:
+      return dm_env.TimeStep(dm_env.StepType.MID, reward, discount,
+                             observation)
+    self._reset_next_step = True
+    return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount,
+                           observation)
