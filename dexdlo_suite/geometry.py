@@ -169,14 +169,15 @@ _SURFACE_TRIANGLES = np.array(
 _NUM_CONTROLLED = 6
 
 
+_NUM_TRIANGLES = len(_SURFACE_TRIANGLES)
+
+
 def contact_states(keypoints, surface_points, height=DISABLED_SURFACE_HEIGHT):
   """(1_controlled, 1_disabled) in one test of both surfaces.
 
   The same answers as `is_controlled` and `is_disabled` (the triangles are
   those of `controlled_surface` and `disabled_surface`), at a fraction of the
-  cost: the task calls this every control step. Only the DLO segments whose
-  bounding box meets the surfaces' bounding box are tested, so a DLO away
-  from the hand costs a handful of array operations.
+  cost (see `ContactStates`, which the task calls every control step).
 
   Args:
     keypoints: (n, 3) keypoints P_0 .. P_{n-1}.
@@ -188,16 +189,145 @@ def contact_states(keypoints, surface_points, height=DISABLED_SURFACE_HEIGHT):
   if points.shape != (10, 3):
     raise ValueError('surface_points must be a (10, 3) array (thumb chain, '
                      f'index chain, wrist, base), got {points.shape}.')
-  raised = points[[_B, _W]] + _UP * height
-  corners = np.concatenate([points, raised])
   keypoints = np.asarray(keypoints, dtype=float)
-  start, end = keypoints[:-1], keypoints[1:]
-  near = np.flatnonzero(
-      np.all((np.maximum(start, end) >= corners.min(axis=0))
-             & (np.minimum(start, end) <= corners.max(axis=0)), axis=1))
-  if not len(near):
-    return False, False
-  crossed = _segments_cross(start[near], end[near] - start[near],
-                            corners[_SURFACE_TRIANGLES]).any(axis=0)
-  return (bool(crossed[:_NUM_CONTROLLED].any()),
-          bool(crossed[_NUM_CONTROLLED:].any()))
+  if keypoints.ndim != 2 or keypoints.shape[1] != 3 or len(keypoints) < 2:
+    raise ValueError(f'keypoints must be an (n, 3) array, n >= 2, got '
+                     f'{keypoints.shape}.')
+  n = len(keypoints)
+  key = (n, float(height))
+  test = _CONTACT_STATES.get(key)
+  if test is None:
+    test = _CONTACT_STATES[key] = ContactStates(np.arange(n),
+                                                np.arange(n, n + 10), height)
+  return test(np.concatenate([keypoints, points]))
+
+
+_CONTACT_STATES = {}  # contact_states' testers, by (n, height).
+
+
+def _flat(rows):
+  """Flat indices of the 3 coordinates of each row of an (R, 3) array."""
+  return (3 * np.asarray(rows)[:, None] + np.arange(3)).ravel()
+
+
+class ContactStates:
+  """`contact_states` for points that sit in fixed rows of one array.
+
+  The task gathers every site it reads in one (R, 3) array per control step
+  and calls this with it. The result is `contact_states`', computed the way
+  `_segments_cross` computes it -- the same coefficient matrix, the same
+  segment rows, the same matrix product and comparisons, on the segments
+  whose bounding box meets the surfaces' -- but with each of its arrays
+  gathered at once by index arrays fixed here, rather than assembled from
+  slices, concatenations and transposes: about 40 NumPy calls instead of 70
+  (the test runs every control step, and what costs is the calls, not the
+  arithmetic).
+
+  The scratch array is reused: one instance serves one caller at a time.
+  """
+
+  def __init__(self, keypoint_rows, surface_rows,
+               height=DISABLED_SURFACE_HEIGHT):
+    """Args: the rows of the keypoints P_0 .. P_{n-1} (n >= 2) and of the
+    10 surface points (as `contact_states`' `surface_points`) in the arrays
+    this will be called with; the curtain's height, m."""
+    keypoint_rows = np.asarray(keypoint_rows, dtype=int)
+    surface_rows = np.asarray(surface_rows, dtype=int)
+    if len(surface_rows) != 10 or len(keypoint_rows) < 2:
+      raise ValueError('ContactStates needs 10 surface rows and at least 2 '
+                       'keypoint rows.')
+    n = len(keypoint_rows)
+    m = _NUM_TRIANGLES
+    self._up = _UP * height
+    # Scratch rows: 0 is zero; 1..12 the corners (the 10 surface points,
+    # then B and W, which get raised: rows 11 and 12); 13.. the keypoints.
+    self._scratch = np.zeros((13 + n, 3))
+    self._rows = np.concatenate([surface_rows, surface_rows[[_B, _W]],
+                                 keypoint_rows])
+    corner = lambda i: 1 + np.asarray(i)
+    keypoint = lambda i: 13 + np.asarray(i)
+    v0, v1, v2 = (corner(_SURFACE_TRIANGLES[:, j]) for j in range(3))
+    segment = np.arange(n - 1)
+    # One subtraction makes W = [edge1; edge2; v0; D; O] (rows of 3): the
+    # triangles' edges and first vertex, and each segment's direction
+    # D = P_{i+1} - P_i and origin O = P_i (v0 and O minus the zero row:
+    # the same numbers).
+    self._minuend = _flat(np.concatenate(
+        [v1, v2, v0, keypoint(segment + 1), keypoint(segment)]))
+    self._subtrahend = _flat(np.concatenate(
+        [v0, v0, np.zeros(m, int), keypoint(segment), np.zeros(n - 1, int)]))
+    d_row, o_row = 3 * m, 3 * m + n - 1  # first rows of D and O in W.
+    # Then one cross product of row pairs (a, b), a[next] * b[previous] -
+    # a[previous] * b[next], gives X = [edge1 x edge2 (the normals n);
+    # edge2 x v0; v0 x edge1; O x D] (`_segments_cross`' crosses and
+    # segment rows).
+    rows_a = np.concatenate([np.arange(3 * m), o_row + segment])
+    rows_b = np.concatenate([np.r_[m:3 * m, 0:m], d_row + segment])
+    a = 3 * rows_a[:, None]
+    b = 3 * rows_b[:, None]
+    self._cross = np.stack([
+        np.stack([a + _NEXT, a + _PREVIOUS]).reshape(2, -1),
+        np.stack([b + _PREVIOUS, b + _NEXT]).reshape(2, -1)])
+    self._v0 = slice(3 * 2 * m, 3 * 3 * m)  # v0 in flat W.
+    self._normals = slice(0, 3 * m)  # n in flat X.
+    # Source = [X; W; v0 . n; 0; 1], flat, and where `_segments_cross`' two
+    # matrices take their entries from it.
+    x_size = 3 * (3 * m + n - 1)
+    w_size = 3 * (3 * m + 2 * (n - 1))
+    w_at, dot_at = x_size, x_size + w_size
+    zero_at, one_at = dot_at + m, dot_at + m + 1
+    index = np.full((10, 4 * m), zero_at)
+    sign = np.ones((10, 4 * m))
+    for j in range(m):
+      for r in range(3):
+        for block in range(3):  # rows 0:3: -(n, edge2 x v0, v0 x edge1).T.
+          index[r, block * m + j] = 3 * (block * m + j) + r
+          sign[r, block * m + j] = -1.0
+        index[3 + r, m + j] = w_at + 3 * (m + j) + r  # edge2.T.
+        index[3 + r, 2 * m + j] = w_at + 3 * j + r  # -edge1.T.
+        sign[3 + r, 2 * m + j] = -1.0
+        index[6 + r, 3 * m + j] = 3 * j + r  # n.T.
+      index[9, 3 * m + j], sign[9, 3 * m + j] = dot_at + j, -1.0  # -v0 . n.
+    self._coefficient_index, self._coefficient_sign = index, sign
+    # Segment rows (D, O x D, O, 1).
+    self._segment_index = np.concatenate([
+        w_at + 3 * (d_row + segment)[:, None] + np.arange(3),
+        3 * (3 * m + segment)[:, None] + np.arange(3),
+        w_at + 3 * (o_row + segment)[:, None] + np.arange(3),
+        np.full((n - 1, 1), one_at)], axis=1)
+    self._tail = np.array([0.0, 1.0])
+    self._n = n
+
+  def __call__(self, points):
+    """(1_controlled, 1_disabled) of the keypoints and surface points in
+    `points` (an (R, 3) float array, rows as given to the constructor)."""
+    m, n = _NUM_TRIANGLES, self._n
+    scratch = self._scratch
+    scratch[1:] = points[self._rows]
+    scratch[11:13] += self._up
+    corners, keypoints = scratch[1:13], scratch[13:]
+    start, end = keypoints[:-1], keypoints[1:]
+    near = np.flatnonzero(
+        ((np.maximum(start, end) >= corners.min(axis=0))
+         & (np.minimum(start, end) <= corners.max(axis=0))).all(axis=1))
+    if not near.size:
+      return False, False
+    flat = scratch.ravel()
+    w = flat[self._minuend] - flat[self._subtrahend]
+    g = w[self._cross]
+    p = g[0] * g[1]
+    x = p[0] - p[1]
+    dots = (w[self._v0].reshape(m, 3)
+            * x[self._normals].reshape(m, 3)).sum(axis=1)
+    source = np.concatenate([x, w, dots, self._tail])
+    coefficients = source[self._coefficient_index] * self._coefficient_sign
+    products = source[self._segment_index[near]] @ coefficients
+    det = products[:, :m]
+    # A pair whose det is below _EPSILON is parallel: NaN makes its u, v, t
+    # fail every comparison (as the ~parallel mask does).
+    uvt = (products[:, m:].reshape(-1, 3, m)
+           / np.where(np.abs(det) < _EPSILON, np.nan, det)[:, None])
+    crossed = ((uvt.min(axis=1) >= 0)
+               & (np.maximum(uvt[:, 0] + uvt[:, 1], uvt[:, 2]) <= 1))
+    return (bool(crossed[:, :_NUM_CONTROLLED].any()),
+            bool(crossed[:, _NUM_CONTROLLED:].any()))

@@ -70,3 +70,12 @@ def is_dropped(keypoints, palm, floor_height, palm_rule_armed=True):
     return True
   return bool(palm_rule_armed
               and nearest_palm_distance(keypoints, palm) > DROP_PALM_DISTANCE)
+
+
+def is_dropped_by(highest_keypoint, nearest_palm, floor_height,
+                  palm_rule_armed=True):
+  """`is_dropped` from the two numbers it tests: the highest keypoint's z
+  and `nearest_palm_distance` (the task has both at hand every step)."""
+  if highest_keypoint - floor_height < DROP_FLOOR_CLEARANCE:
+    return True
+  return bool(palm_rule_armed and nearest_palm > DROP_PALM_DISTANCE)

@@ -29,6 +29,7 @@ recompile; the rest (stiffness, friction, placement) is set at run time.
 
 import dataclasses
 import logging
+import math
 from typing import Optional
 
 from dm_control import composer
@@ -60,6 +61,10 @@ _DIVERGENCE_WARNINGS_NAMES = ('mjWARN_BADQACC', 'mjWARN_BADQVEL',
 _DIVERGENCE_WARNINGS = np.array([int(getattr(mujoco.mjtWarning, name))
                                  for name in _DIVERGENCE_WARNINGS_NAMES])
 _DIVERGENCE_LOGGED = False
+# The divergence test's fast path: a squared joint-speed norm below this
+# (with margin for the dot product's rounding) means every speed is below
+# MAX_STATE_SPEED.
+_SAFE_SPEED_SQUARED = 0.999 * MAX_STATE_SPEED**2
 DLO_START_HEIGHT = 0.10  # m above the palm (paper "Hand-DLO placement").
 
 # Observation names, in the order of the paper's Table "Observation Space".
@@ -121,6 +126,17 @@ class StepState:
   distance: float
   controlled: bool
   disabled: bool
+
+
+@dataclasses.dataclass(frozen=True)
+class _DataViews:
+  """Arrays of one MjData that the task reads or writes every step."""
+  data: object
+  warnings: np.ndarray
+  ctrl: np.ndarray
+  site_xpos: np.ndarray
+  qpos: np.ndarray
+  qvel: np.ndarray
 
 
 class InvalidActionError(ValueError):
@@ -215,7 +231,9 @@ class DLOGoalTask(composer.Task):
 
   def goal_distance(self, keypoint, goal):
     """The distance that r_reach and success use: ||X - G|| by default."""
-    return float(np.linalg.norm(keypoint - goal))
+    # np.linalg.norm of a vector is sqrt(x.dot(x)): the same number.
+    difference = keypoint - goal
+    return math.sqrt(difference.dot(difference))
 
   def palm_position(self, physics):
     """The palm site's position now (world frame, m)."""
@@ -370,6 +388,17 @@ class DLOGoalTask(composer.Task):
     # The (10, 3) surface points of geometry.contact_states, in its order.
     self._surface_point_ids = np.concatenate(
         [self._thumb_ids, self._index_ids, [self._wrist_id, self._base_id]])
+    # Every site `_measure` reads, gathered in one operation per step:
+    # keypoints (n), fingertips (f), the palm, the surface points (10).
+    n, f = len(self._keypoint_ids), len(self._fingertip_ids)
+    self._measured_site_ids = np.concatenate(
+        [self._keypoint_ids, self._fingertip_ids, [self._palm_id],
+         self._surface_point_ids])
+    self._num_keypoints, self._num_fingertips = n, f
+    self._contact_states = geometry.ContactStates(
+        np.arange(n), np.arange(n + f + 1, n + f + 11))
+    self._ctrl_low = self._ctrl_range[:, 0].copy()
+    self._ctrl_high = self._ctrl_range[:, 1].copy()
     ngeom = physics.model.ngeom
     self._dlo_geom_mask = np.zeros(ngeom, bool)
     self._dlo_geom_mask[bind(self._dlo.capsules).element_id] = True
@@ -462,8 +491,7 @@ class DLOGoalTask(composer.Task):
     self._failure = False
     self._failure_reason = None
     self._divergence_cause = None
-    self._warning_counts = self._warning_numbers(physics)[
-        _DIVERGENCE_WARNINGS]
+    self._warning_bytes = self._warning_numbers(physics).tobytes()
     self._reward = 0.0
     self._reward_terms = {}
     self._step_state = self._measure(physics)
@@ -508,8 +536,9 @@ class DLOGoalTask(composer.Task):
 
   def before_step(self, physics, action, random_state):
     target = self._validated_target(action)
-    self._warning_counts = self._warning_numbers(physics)[
-        _DIVERGENCE_WARNINGS]
+    # The warning counters before the step, as bytes: `_divergence` compares
+    # them as they are, and decodes them only when they changed.
+    self._warning_bytes = self._warning_numbers(physics).tobytes()
     action_noise = randomization.ACTION_NOISE_SIGMA * self._noise_fraction
     if action_noise > 0:
       target = target + random_state.normal(0.0, action_noise,
@@ -528,7 +557,10 @@ class DLOGoalTask(composer.Task):
           f'The action must have shape ({hand_consts.NUM_ACTUATORS},) -- one '
           f'joint target (rad) per actuator {hand_consts.ACTUATOR_NAMES} -- '
           f'got shape {action.shape}.')
-    if not np.all(np.isfinite(action)):
+    # A finite sum of squares means finite elements (NaN and infinity
+    # propagate); only an overflow or a bad action takes the full test.
+    if not math.isfinite(action.dot(action)) and not np.all(
+        np.isfinite(action)):
       bad = [hand_consts.ACTUATOR_NAMES[i]
              for i in np.flatnonzero(~np.isfinite(action))]
       raise InvalidActionError(
@@ -538,10 +570,11 @@ class DLOGoalTask(composer.Task):
   def _apply_target(self, physics, target):
     """Clips a joint target to the control ranges and the 0.4 rad change
     limit, and sends it to the actuators."""
-    target = np.clip(target, self._ctrl_range[:, 0], self._ctrl_range[:, 1])
-    target = np.clip(target, self._previous_target - MAX_TARGET_CHANGE,
-                     self._previous_target + MAX_TARGET_CHANGE)
-    physics.data.ctrl[self._actuator_ids] = target
+    # ndarray.clip is what np.clip calls, without its dispatch.
+    previous = self._previous_target
+    target = target.clip(self._ctrl_low, self._ctrl_high).clip(
+        previous - MAX_TARGET_CHANGE, previous + MAX_TARGET_CHANGE)
+    self._data_views(physics).ctrl[self._actuator_ids] = target
     self._previous_target = target
 
   def after_step(self, physics, random_state):
@@ -564,8 +597,10 @@ class DLOGoalTask(composer.Task):
     self._success = self._success_streak > rewards.SUCCESS_DWELL_STEPS
     if self._success and not was_success:
       self._curriculum.successes += 1
-    dropped = rewards.is_dropped(state.keypoints, state.palm,
-                                 cfg.floor_height, self._palm_rule_armed)
+    # rewards.is_dropped, from the two numbers `_measure` computed.
+    dropped = rewards.is_dropped_by(self._highest_keypoint,
+                                    self._nearest_palm_distance,
+                                    cfg.floor_height, self._palm_rule_armed)
     too_long_disabled = self._disabled_streak > rewards.DISABLED_LIMIT_STEPS
     self._failure = (not self._success) and (dropped or too_long_disabled)
     if self._failure:
@@ -583,12 +618,19 @@ class DLOGoalTask(composer.Task):
     self._dropped = dropped
 
   def _warning_numbers(self, physics):
-    """physics.data.warning.number, looked up once per MjData."""
+    """physics.data.warning.number (see `_data_views`)."""
+    return self._data_views(physics).warnings
+
+  def _data_views(self, physics):
+    """The arrays of physics.data that every step reads, looked up once
+    per MjData (a recompile or a new data replaces them)."""
     data = physics.data
-    if getattr(self, '_warning_data', None) is not data:
-      self._warning_data = data
-      self._warning_number_view = data.warning.number
-    return self._warning_number_view
+    views = getattr(self, '_views', None)
+    if views is None or views.data is not data:
+      views = self._views = _DataViews(
+          data=data, warnings=data.warning.number, ctrl=data.ctrl,
+          site_xpos=data.site_xpos, qpos=data.qpos, qvel=data.qvel)
+    return views
 
   def _divergence(self, physics):
     """Why the physics of this step cannot be trusted, or None.
@@ -598,14 +640,23 @@ class DLOGoalTask(composer.Task):
     drops contacts. Any of those warnings during the step, or a non-finite
     or huge state, ends the episode.
     """
-    counts = self._warning_numbers(physics)[_DIVERGENCE_WARNINGS]
-    new = np.flatnonzero(counts > self._warning_counts)
-    if new.size:
-      return 'MuJoCo warning ' + ', '.join(
-          _DIVERGENCE_WARNINGS_NAMES[i] for i in new)
-    qpos, qvel = physics.data.qpos, physics.data.qvel
-    # Fast path: a finite sum means every element is finite (a NaN or an
-    # infinity propagates; finite MuJoCo states are far from overflowing).
+    numbers = self._warning_numbers(physics)
+    if numbers.tobytes() != self._warning_bytes:
+      counts = numbers[_DIVERGENCE_WARNINGS]
+      before = np.frombuffer(self._warning_bytes,
+                             dtype=numbers.dtype)[_DIVERGENCE_WARNINGS]
+      new = np.flatnonzero(counts > before)
+      if new.size:
+        return 'MuJoCo warning ' + ', '.join(
+            _DIVERGENCE_WARNINGS_NAMES[i] for i in new)
+    views = self._data_views(physics)
+    qpos, qvel = views.qpos, views.qvel
+    # Fast path: a finite sum of squares means every element is finite (a
+    # NaN or an infinity propagates), and one below _SAFE_SPEED_SQUARED
+    # every speed below MAX_STATE_SPEED; anything else takes the full test.
+    if (math.isfinite(qpos.dot(qpos))
+        and qvel.dot(qvel) <= _SAFE_SPEED_SQUARED):
+      return None
     speed = np.max(np.abs(qvel), initial=0.0)
     if np.isfinite(qpos.sum()) and speed <= MAX_STATE_SPEED:
       return None
@@ -649,40 +700,52 @@ class DLOGoalTask(composer.Task):
   def _measure(self, physics):
     """The `StepState` of now; also computes every observable's value once
     (`_observation_values`, fresh arrays each step, which the observables
-    return and composer copies)."""
-    data = physics.data
-    site_xpos = data.site_xpos
-    keypoints = site_xpos[self._keypoint_ids]
-    palm = site_xpos[self._palm_id].copy()
-    fingertips = site_xpos[self._fingertip_ids]
-    controlled, disabled = geometry.contact_states(
-        keypoints, site_xpos[self._surface_point_ids])
+    return and composer copies), and the two numbers of the drop rules.
+
+    Every site is read in one gather (`_measured_site_ids`); the arithmetic
+    is elementwise, or reduces the same axes of arrays of the same layout,
+    as in the plain formulas, so the values are the same, bit for bit."""
+    views = self._data_views(physics)
+    sites = views.site_xpos[self._measured_site_ids]
+    flat = sites.ravel()
+    n, f = self._num_keypoints, self._num_fingertips
+    keypoints = sites[:n]
+    controlled, disabled = self._contact_states(sites)
     controlled_keypoint = keypoints[self._config.controlled_keypoint]
     state = StepState(
-        hand_qpos=data.qpos[self._hand_qpos_ids],
-        hand_qvel=data.qvel[self._hand_dof_ids],
+        hand_qpos=views.qpos[self._hand_qpos_ids],
+        hand_qvel=views.qvel[self._hand_dof_ids],
         keypoints=keypoints,
-        fingertips=fingertips,
-        palm=palm,
+        fingertips=sites[n:n + f],
+        palm=sites[n + f],
         distance=self.goal_distance(controlled_keypoint, self._goal),
         controlled=controlled,
         disabled=disabled)
     observed = keypoints[self._observed_slice]
-    to_palm = palm - observed
-    to_fingertips = observed[:, None] - fingertips[None]
-    # sqrt of the sum of squares over the last axis: what np.linalg.norm(x,
-    # axis=-1) computes, bit for bit, without its per-call overhead.
+    # The fingertips and the palm minus each observed keypoint, (f + 1, k,
+    # 3): [f] holds the keypoint-to-palm vectors, [:f] the negated
+    # keypoint-to-fingertip ones (the same squares). sqrt of the sum of
+    # squares over the last axis is what np.linalg.norm(x, axis=-1)
+    # computes, bit for bit, without its per-call overhead.
+    to_hand = sites[n:n + f + 1, None] - observed
+    distances = np.sqrt(np.add.reduce(to_hand * to_hand, axis=-1))
+    self._highest_keypoint = keypoints[:, 2].max()
+    if self._observes_every_keypoint:
+      self._nearest_palm_distance = distances[f].min()
+    else:
+      to_palm = keypoints - state.palm
+      self._nearest_palm_distance = np.sqrt(
+          np.add.reduce(to_palm * to_palm, axis=-1)).min()
     self._observation_values = {
         'hand_joint_positions': state.hand_qpos,
         'hand_joint_velocities': state.hand_qvel,
-        'dlo_keypoint_positions': observed.ravel(),
-        'fingertip_positions': fingertips.ravel(),
-        'palm_position': palm,
-        'dlo_to_palm_vectors': to_palm.ravel(),
-        'dlo_to_palm_distances': np.sqrt(
-            np.add.reduce(to_palm * to_palm, axis=-1)),
-        'dlo_to_fingertip_distances': np.sqrt(np.add.reduce(
-            to_fingertips * to_fingertips, axis=-1)).ravel(),
+        'dlo_keypoint_positions': (flat[:3 * n] if self._observes_every_keypoint
+                                   else observed.ravel()),
+        'fingertip_positions': flat[3 * n:3 * (n + f)],
+        'palm_position': state.palm,
+        'dlo_to_palm_vectors': to_hand[f].ravel(),
+        'dlo_to_palm_distances': distances[f],
+        'dlo_to_fingertip_distances': distances[:f].T.ravel(),
         'keypoint_to_goal_distance': np.array([state.distance]),
         'keypoint_to_goal_vector': self._goal - controlled_keypoint,
     }
@@ -741,10 +804,10 @@ class DLOGoalTask(composer.Task):
     four observables the paper's noise table names, scaled by the episode's
     `noise_fraction`; observables derived from keypoints are computed from
     the true state."""
-    self._observed_slice = (
-        self._observed_keypoints
-        if len(self._observed_keypoints) < self._dlo.num_segments
-        else slice(None))
+    self._observes_every_keypoint = (
+        len(self._observed_keypoints) == self._dlo.num_segments)
+    self._observed_slice = (slice(None) if self._observes_every_keypoint
+                            else self._observed_keypoints)
 
     def measured(name):
       # The value `_measure` computed at the last control step. Composer
