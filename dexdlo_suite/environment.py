@@ -50,6 +50,7 @@ resets (composer's own rule).
 
 from absl import logging
 from dm_control import composer
+from dm_control.composer.observation import obs_buffer
 from dm_control.composer.observation import updater as updater_module
 from dm_control.mujoco import engine
 from dm_control.rl import control
@@ -73,12 +74,21 @@ class _Updater(updater_module.Updater):
   count. `update_control_step` does exactly that bookkeeping: the step
   counter moves by a control step and each observable's value is computed
   once, in the same order, into the same buffers.
+
+  With such buffers (delay 0: nothing is ever pending), `Buffer.insert` comes
+  down to appending the new observation to the one-item deque of arrived
+  ones, and `Buffer.read` to copying it; when the buffers have those
+  internals (`_lean` -- dm_control's `obs_buffer.Buffer`), this does that
+  directly, and `get_observation` reads them so for a plain dict without
+  aggregators. Otherwise it calls `insert` and composer's `get_observation`.
   """
 
   fast_ready = False
+  _lean = False
 
   def reset(self, physics, random_state):
     super().reset(physics, random_state)
+    enabled_list = list(self._enabled_list)
     # `type(...) is int` rejects a Variation (a callable drawn anew) and a
     # bool; the updater's defaults are these very numbers.
     self.fast_ready = self._physics_steps_per_control_step >= 2 and all(
@@ -88,15 +98,44 @@ class _Updater(updater_module.Updater):
         and enabled.delay == updater_module.DEFAULT_DELAY
         and type(enabled.buffer_size) is int  # pylint: disable=unidiomatic-typecheck
         and enabled.buffer_size == 1 and not enabled.update_schedule
-        for enabled in self._enabled_list)
+        for enabled in enabled_list)
+    # pylint: disable=protected-access
+    self._lean = self.fast_ready and all(
+        type(enabled.buffer) is obs_buffer.Buffer  # pylint: disable=unidiomatic-typecheck
+        and len(getattr(enabled.buffer, '_arrived_deque', ())) == 1
+        and enabled.buffer._arrived_deque.maxlen == 1
+        and not enabled.buffer._pending_deque
+        for enabled in enabled_list)
+    self._lean_read = self._lean and (
+        type(self._enabled_structure) is dict  # pylint: disable=unidiomatic-typecheck
+        and all(not enabled.observable.aggregator
+                and not enabled.buffer._has_buffer_dim
+                for enabled in enabled_list))
+    self._lean_items = (tuple(self._enabled_structure.items())
+                        if self._lean_read else ())
+    # pylint: enable=protected-access
 
   def update_control_step(self):
     """The updates of one control step (see the class docstring)."""
     counter = self._step_counter + self._physics_steps_per_control_step
     self._step_counter = counter
-    for enabled in self._enabled_list:
-      enabled.buffer.insert(counter, updater_module.DEFAULT_DELAY,
-                            enabled.observation_callable())
+    if self._lean:
+      observation = obs_buffer.InFlightObservation
+      for enabled in self._enabled_list:
+        enabled.buffer._arrived_deque.append(observation(  # pylint: disable=protected-access
+            counter, 0, np.array(enabled.observation_callable())))
+    else:
+      for enabled in self._enabled_list:
+        enabled.buffer.insert(counter, updater_module.DEFAULT_DELAY,
+                              enabled.observation_callable())
+
+  def get_observation(self):
+    if not self._lean_read:
+      return super().get_observation()
+    # What Buffer.read returns for a buffer of one without a buffer
+    # dimension and nothing pending: a copy of the arrived value.
+    return {name: enabled.buffer._arrived_deque[0].value.copy()  # pylint: disable=protected-access
+            for name, enabled in self._lean_items}
 
 
 class Environment(composer.Environment):

@@ -295,39 +295,60 @@ class ContactStates:
         3 * (3 * m + segment)[:, None] + np.arange(3),
         w_at + 3 * (o_row + segment)[:, None] + np.arange(3),
         np.full((n - 1, 1), one_at)], axis=1)
-    self._tail = np.array([0.0, 1.0])
+    # The source lives in one persistent array that the steps below write
+    # into (ufuncs' `out`), through views made here once.
+    self._source = np.zeros(dot_at + m + 2)
+    self._source[one_at] = 1.0
+    self._x = self._source[:x_size]
+    self._w = self._source[w_at:w_at + w_size]
+    self._dots = self._source[dot_at:dot_at + m]
+    self._v0_rows = self._w[self._v0].reshape(m, 3)
+    self._normal_rows = self._x[self._normals].reshape(m, 3)
+    self._products_of_normals = np.empty((m, 3))
+    self._raised = self._scratch[11:13]
+    self._scratch_points = self._scratch[1:]
+    self._flat = self._scratch.ravel()
+    self._corners = self._scratch[1:13]
+    self._starts = self._scratch[13:-1]
+    self._ends = self._scratch[14:]
     self._n = n
 
   def __call__(self, points):
     """(1_controlled, 1_disabled) of the keypoints and surface points in
     `points` (an (R, 3) float array, rows as given to the constructor)."""
-    m, n = _NUM_TRIANGLES, self._n
-    scratch = self._scratch
-    scratch[1:] = points[self._rows]
-    scratch[11:13] += self._up
-    corners, keypoints = scratch[1:13], scratch[13:]
-    start, end = keypoints[:-1], keypoints[1:]
-    near = np.flatnonzero(
-        ((np.maximum(start, end) >= corners.min(axis=0))
-         & (np.minimum(start, end) <= corners.max(axis=0))).all(axis=1))
-    if not near.size:
+    near, products = self._products(points)
+    if products is None:
       return False, False
-    flat = scratch.ravel()
-    w = flat[self._minuend] - flat[self._subtrahend]
-    g = w[self._cross]
-    p = g[0] * g[1]
-    x = p[0] - p[1]
-    dots = (w[self._v0].reshape(m, 3)
-            * x[self._normals].reshape(m, 3)).sum(axis=1)
-    source = np.concatenate([x, w, dots, self._tail])
-    coefficients = source[self._coefficient_index] * self._coefficient_sign
-    products = source[self._segment_index[near]] @ coefficients
+    m = _NUM_TRIANGLES
     det = products[:, :m]
     # A pair whose det is below _EPSILON is parallel: NaN makes its u, v, t
-    # fail every comparison (as the ~parallel mask does).
+    # fail every comparison (as `_segments_cross`' ~parallel mask does).
     uvt = (products[:, m:].reshape(-1, 3, m)
            / np.where(np.abs(det) < _EPSILON, np.nan, det)[:, None])
     crossed = ((uvt.min(axis=1) >= 0)
-               & (np.maximum(uvt[:, 0] + uvt[:, 1], uvt[:, 2]) <= 1))
-    return (bool(crossed[:, :_NUM_CONTROLLED].any()),
-            bool(crossed[:, _NUM_CONTROLLED:].any()))
+               & (np.maximum(uvt[:, 0] + uvt[:, 1], uvt[:, 2]) <= 1)
+               ).any(axis=0).tolist()
+    return any(crossed[:_NUM_CONTROLLED]), any(crossed[_NUM_CONTROLLED:])
+
+  def _products(self, points):
+    """(near, products): the bounding-box mask of the segments and
+    `_segments_cross`' matrix product for the near ones (None if none)."""
+    self._scratch_points[...] = points[self._rows]
+    np.add(self._raised, self._up, out=self._raised)
+    corners, starts, ends = self._corners, self._starts, self._ends
+    near = ((np.maximum(starts, ends) >= corners.min(axis=0))
+            & (np.minimum(starts, ends) <= corners.max(axis=0))).all(axis=1)
+    if not near.any():
+      return near, None
+    w = self._w
+    flat = self._flat
+    np.subtract(flat[self._minuend], flat[self._subtrahend], out=w)
+    g = w[self._cross]
+    p = g[0] * g[1]
+    np.subtract(p[0], p[1], out=self._x)
+    np.add.reduce(np.multiply(self._v0_rows, self._normal_rows,
+                              out=self._products_of_normals),
+                  axis=1, out=self._dots)
+    source = self._source
+    coefficients = source[self._coefficient_index] * self._coefficient_sign
+    return near, source[self._segment_index[near]] @ coefficients
