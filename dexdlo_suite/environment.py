@@ -147,6 +147,7 @@ class Environment(composer.Environment):
     composer's own loop (the reference the fast step is tested against)."""
     self._fast_step = bool(fast_step)
     self._fast_physics = None
+    self._checked_physics = None
     super().__init__(task, *args, **kwargs)
 
   @property
@@ -196,13 +197,18 @@ class Environment(composer.Environment):
           is not getattr(composer.Task, name)):
         return False
     physics = self._physics
-    physics_type = type(physics)
-    return (physics_type.step is engine.Physics.step
-            and (physics_type._step_with_up_to_date_position_velocity  # pylint: disable=protected-access
-                 is engine.Physics._step_with_up_to_date_position_velocity)  # pylint: disable=protected-access
+    if physics is not self._checked_physics:
+      physics_type = type(physics)
+      self._checked_physics = physics
+      self._physics_steps_plainly = (
+          physics_type.step is engine.Physics.step
+          and (physics_type._step_with_up_to_date_position_velocity  # pylint: disable=protected-access
+               is engine.Physics._step_with_up_to_date_position_velocity))  # pylint: disable=protected-access
+      self._physics_options = physics.model.ptr.opt
+    return (self._physics_steps_plainly
             and 'step' not in physics.__dict__
             and physics.legacy_step
-            and physics.model.ptr.opt.integrator != _RK4)
+            and self._physics_options.integrator != _RK4)
 
   def _physics_substeps(self):
     """The control step's physics substeps: what composer's `_substep` loop

@@ -323,8 +323,10 @@ class ContactStates:
     det = products[:, :m]
     # A pair whose det is below _EPSILON is parallel: NaN makes its u, v, t
     # fail every comparison (as `_segments_cross`' ~parallel mask does).
-    uvt = (products[:, m:].reshape(-1, 3, m)
-           / np.where(np.abs(det) < _EPSILON, np.nan, det)[:, None])
+    parallel = np.abs(det) < _EPSILON
+    if parallel.any():
+      det = np.where(parallel, np.nan, det)
+    uvt = products[:, m:].reshape(-1, 3, m) / det[:, None]
     crossed = ((uvt.min(axis=1) >= 0)
                & (np.maximum(uvt[:, 0] + uvt[:, 1], uvt[:, 2]) <= 1)
                ).any(axis=0).tolist()
@@ -335,9 +337,13 @@ class ContactStates:
     `_segments_cross`' matrix product for the near ones (None if none)."""
     self._scratch_points[...] = points[self._rows]
     np.add(self._raised, self._up, out=self._raised)
-    corners, starts, ends = self._corners, self._starts, self._ends
-    near = ((np.maximum(starts, ends) >= corners.min(axis=0))
-            & (np.minimum(starts, ends) <= corners.max(axis=0))).all(axis=1)
+    starts, ends = self._starts, self._ends
+    # The corners' bounding box: a sorted copy's first and last rows (the
+    # same numbers as their min and max, in one call fewer).
+    box = self._corners.copy()
+    box.sort(axis=0)
+    near = ((np.maximum(starts, ends) >= box[0])
+            & (np.minimum(starts, ends) <= box[-1])).all(axis=1)
     if not near.any():
       return near, None
     w = self._w
