@@ -204,6 +204,12 @@ def contact_states(keypoints, surface_points, height=DISABLED_SURFACE_HEIGHT):
 
 _CONTACT_STATES = {}  # contact_states' testers, by (n, height).
 
+# The ufunc reductions that ndarray.any, .all and .min call, without their
+# Python wrappers (numpy/_core/_methods.py): the same results.
+_ANY = np.logical_or.reduce
+_ALL = np.logical_and.reduce
+_MIN = np.minimum.reduce
+
 
 def _flat(rows):
   """Flat indices of the 3 coordinates of each row of an (R, 3) array."""
@@ -324,12 +330,12 @@ class ContactStates:
     # A pair whose det is below _EPSILON is parallel: NaN makes its u, v, t
     # fail every comparison (as `_segments_cross`' ~parallel mask does).
     parallel = np.abs(det) < _EPSILON
-    if parallel.any():
+    if _ANY(parallel, axis=None):
       det = np.where(parallel, np.nan, det)
     uvt = products[:, m:].reshape(-1, 3, m) / det[:, None]
-    crossed = ((uvt.min(axis=1) >= 0)
-               & (np.maximum(uvt[:, 0] + uvt[:, 1], uvt[:, 2]) <= 1)
-               ).any(axis=0).tolist()
+    crossed = _ANY((_MIN(uvt, axis=1) >= 0)
+                   & (np.maximum(uvt[:, 0] + uvt[:, 1], uvt[:, 2]) <= 1),
+                   axis=0).tolist()
     return any(crossed[:_NUM_CONTROLLED]), any(crossed[_NUM_CONTROLLED:])
 
   def _products(self, points):
@@ -342,9 +348,10 @@ class ContactStates:
     # same numbers as their min and max, in one call fewer).
     box = self._corners.copy()
     box.sort(axis=0)
-    near = ((np.maximum(starts, ends) >= box[0])
-            & (np.minimum(starts, ends) <= box[-1])).all(axis=1)
-    if not near.any():
+    near = _ALL(
+        (np.maximum(starts, ends) >= box[0])
+        & (np.minimum(starts, ends) <= box[-1]), axis=1)
+    if not _ANY(near, axis=None):
       return near, None
     w = self._w
     flat = self._flat

@@ -729,13 +729,15 @@ class DLOGoalTask(composer.Task):
     # computes, bit for bit, without its per-call overhead.
     to_hand = sites[n:n + f + 1, None] - observed
     distances = np.sqrt(np.add.reduce(to_hand * to_hand, axis=-1))
-    self._highest_keypoint = keypoints[:, 2].max()
+    # np.maximum.reduce is what ndarray.max calls (and so on), without the
+    # Python wrapper.
+    self._highest_keypoint = np.maximum.reduce(keypoints[:, 2])
     if self._observes_every_keypoint:
-      self._nearest_palm_distance = distances[f].min()
+      self._nearest_palm_distance = np.minimum.reduce(distances[f])
     else:
       to_palm = keypoints - state.palm
-      self._nearest_palm_distance = np.sqrt(
-          np.add.reduce(to_palm * to_palm, axis=-1)).min()
+      self._nearest_palm_distance = np.minimum.reduce(np.sqrt(
+          np.add.reduce(to_palm * to_palm, axis=-1)))
     self._observation_values = {
         'hand_joint_positions': state.hand_qpos,
         'hand_joint_velocities': state.hand_qvel,
