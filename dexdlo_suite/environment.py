@@ -76,11 +76,13 @@ class _Updater(updater_module.Updater):
   once, in the same order, into the same buffers.
 
   With such buffers (delay 0: nothing is ever pending), `Buffer.insert` comes
-  down to appending the new observation to the one-item deque of arrived
-  ones, and `Buffer.read` to copying it; when the buffers have those
-  internals (`_lean` -- dm_control's `obs_buffer.Buffer`), this does that
-  directly, and `get_observation` reads them so for a plain dict without
-  aggregators. Otherwise it calls `insert` and composer's `get_observation`.
+  down to replacing the one arrived observation (timestamp and arrival the
+  step counter, delay 0, a copy of the value) and `Buffer.read` to copying
+  its value; when the buffers are dm_control's `obs_buffer.Buffer` in that
+  state (`_lean`), this does exactly that on them -- rewriting the arrived
+  item in place rather than allocating its replacement -- and
+  `get_observation` reads them so for a plain dict without aggregators.
+  Otherwise it calls `insert` and composer's `get_observation`.
   """
 
   fast_ready = False
@@ -111,8 +113,15 @@ class _Updater(updater_module.Updater):
         and all(not enabled.observable.aggregator
                 and not enabled.buffer._has_buffer_dim
                 for enabled in enabled_list))
-    self._lean_items = (tuple(self._enabled_structure.items())
-                        if self._lean_read else ())
+    # What the lean paths touch, looked up once per reset: each observable's
+    # callable and the deque of its (one) arrived observation.
+    self._lean_updates = tuple(
+        (enabled.observation_callable, enabled.buffer._arrived_deque)
+        for enabled in enabled_list) if self._lean else ()
+    self._lean_reads = tuple(
+        (name, enabled.buffer._arrived_deque)
+        for name, enabled in self._enabled_structure.items()
+    ) if self._lean_read else ()
     # pylint: enable=protected-access
 
   def update_control_step(self):
@@ -120,10 +129,12 @@ class _Updater(updater_module.Updater):
     counter = self._step_counter + self._physics_steps_per_control_step
     self._step_counter = counter
     if self._lean:
-      observation = obs_buffer.InFlightObservation
-      for enabled in self._enabled_list:
-        enabled.buffer._arrived_deque.append(observation(  # pylint: disable=protected-access
-            counter, 0, np.array(enabled.observation_callable())))
+      # The arrived observation, made anew as `insert` would make it:
+      # timestamp and arrival the counter, delay 0, a copy of the value.
+      for observation_callable, arrived in self._lean_updates:
+        observation = arrived[0]
+        observation.value = np.array(observation_callable())
+        observation.timestamp = observation.arrival = counter
     else:
       for enabled in self._enabled_list:
         enabled.buffer.insert(counter, updater_module.DEFAULT_DELAY,
@@ -134,8 +145,7 @@ class _Updater(updater_module.Updater):
       return super().get_observation()
     # What Buffer.read returns for a buffer of one without a buffer
     # dimension and nothing pending: a copy of the arrived value.
-    return {name: enabled.buffer._arrived_deque[0].value.copy()  # pylint: disable=protected-access
-            for name, enabled in self._lean_items}
+    return {name: arrived[0].value.copy() for name, arrived in self._lean_reads}
 
 
 class Environment(composer.Environment):
