@@ -300,8 +300,9 @@ class Environment(composer.Environment):
       task = self._task
       reward = task.get_reward(physics)
       discount = task.get_discount(physics)
+      # physics.time() is data.time, read from the MjData the substeps ran.
       terminating = (task.should_terminate_episode(physics)
-                     or self._physics.time() >= self._time_limit)
+                     or self._fast_data.time >= self._time_limit)
     observation = updater.get_observation()
     if not terminating:
       return dm_env.TimeStep(dm_env.StepType.MID, reward, discount,

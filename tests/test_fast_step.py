@@ -158,3 +158,11 @@ def test_a_substep_hook_takes_composers_loop():
   assert not envs[0]._can_step_fast()  # pylint: disable=protected-access
   _assert_same(_run(envs[0], 30), _run(envs[1], 30))
   assert len(calls) == 2 * 30 * 5
+
+
+def test_a_time_limit_ends_episodes_as_in_composer():
+  fast = _load('grab_right', True, time_limit=0.25)
+  slow = _load('grab_right', False, time_limit=0.25)
+  fast_run, slow_run = _run(fast, 60), _run(slow, 60)
+  _assert_same(fast_run, slow_run)
+  assert [r[0] for r in fast_run].count(2) >= 2  # LAST steps.
