@@ -640,7 +640,8 @@ class DLOGoalTask(composer.Task):
     drops contacts. Any of those warnings during the step, or a non-finite
     or huge state, ends the episode.
     """
-    numbers = self._warning_numbers(physics)
+    views = self._data_views(physics)
+    numbers = views.warnings
     if numbers.tobytes() != self._warning_bytes:
       counts = numbers[_DIVERGENCE_WARNINGS]
       before = np.frombuffer(self._warning_bytes,
@@ -649,7 +650,6 @@ class DLOGoalTask(composer.Task):
       if new.size:
         return 'MuJoCo warning ' + ', '.join(
             _DIVERGENCE_WARNINGS_NAMES[i] for i in new)
-    views = self._data_views(physics)
     qpos, qvel = views.qpos, views.qvel
     # Fast path: a finite sum of squares means every element is finite (a
     # NaN or an infinity propagates), and one below _SAFE_SPEED_SQUARED
