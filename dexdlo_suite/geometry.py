@@ -167,8 +167,6 @@ _SURFACE_TRIANGLES = np.array(
      for tri in ((_T[k], _F[k], _T[k + 1]), (_T[k + 1], _F[k], _F[k + 1]))]
     + [(_T[3], _W, _B), (_W, _B, _B_UP), (_W, _B_UP, _W_UP)])
 _NUM_CONTROLLED = 6
-
-
 _NUM_TRIANGLES = len(_SURFACE_TRIANGLES)
 
 
