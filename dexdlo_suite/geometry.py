@@ -188,10 +188,12 @@ def contact_states(keypoints, surface_points, height=DISABLED_SURFACE_HEIGHT):
     raise ValueError('surface_points must be a (10, 3) array (thumb chain, '
                      f'index chain, wrist, base), got {points.shape}.')
   keypoints = np.asarray(keypoints, dtype=float)
-  if keypoints.ndim != 2 or keypoints.shape[1] != 3 or len(keypoints) < 2:
-    raise ValueError(f'keypoints must be an (n, 3) array, n >= 2, got '
+  if keypoints.ndim != 2 or keypoints.shape[1] != 3:
+    raise ValueError(f'keypoints must be an (n, 3) array, got '
                      f'{keypoints.shape}.')
   n = len(keypoints)
+  if n < 2:  # No segment, no crossing.
+    return False, False
   key = (n, float(height))
   test = _CONTACT_STATES.get(key)
   if test is None:
