@@ -17,8 +17,9 @@ the actuators' control ranges; the task then applies its 0.4 rad limit):
   recompile (`recompile_mjcf_every_episode=True`);
 - `peak_rss_mb` (one environment in a fresh process, VmHWM) and
   `env_rss_mb` (that minus the same process right after its imports);
-- `vec_steps_per_s[n]` for `--n_envs` in SB3's SubprocVecEnv, and the scaling
-  ratio of the largest to one environment;
+- `vec_steps_per_s[n]` for `--n_envs` in SB3's SubprocVecEnv (median of
+  `--vec_rounds` blocks, the sizes interleaved), and the scaling: the median
+  over rounds of the largest size's throughput over one environment's;
 - `split`: the share of a step spent in physics, observables, contact-state
   tests, reward and termination, action handling and the rest of composer
   (manual timers, in a separate run; `--profile` also prints cProfile's top
@@ -63,6 +64,9 @@ _N_ENVS = flags.DEFINE_list('n_envs', ['1', '2'],
 _VEC_STEPS = flags.DEFINE_integer(
     'vec_steps', 300, 'Vector-env steps per SubprocVecEnv measurement.',
     lower_bound=10)
+_VEC_ROUNDS = flags.DEFINE_integer(
+    'vec_rounds', 5, 'Interleaved rounds that --vec_steps is split into.',
+    lower_bound=1)
 _RESETS = flags.DEFINE_integer('resets', 5, 'Resets timed per kind.',
                                lower_bound=1)
 _SEED = flags.DEFINE_integer('seed', 0, 'Environment and action seed.')
@@ -301,23 +305,46 @@ def measure_gym(task_name, seed, steps):
   return steps / elapsed
 
 
-def measure_vec(task_name, seed, n_envs, steps):
+def measure_vec(task_name, seed, sizes, steps, rounds):
+  """SubprocVecEnv throughput (env steps/s, all envs together) per size.
+
+  All sizes' vector envs are built first; then each round times a block of
+  `steps // rounds` vector steps of every size in turn, so that each size
+  sees the same machine load. Returns the median block per size and the
+  median over rounds of the round's largest-to-1 ratio (paired within a
+  round: drifts in the machine's speed cancel).
+  """
   from stable_baselines3.common import vec_env  # pylint: disable=g-import-not-at-top
-  fns = [functools.partial(make_gym_env, task_name, seed + i)
-         for i in range(n_envs)]
-  env = vec_env.SubprocVecEnv(fns)
+  envs = {n: vec_env.SubprocVecEnv([
+      functools.partial(make_gym_env, task_name, seed + i) for i in range(n)])
+          for n in sizes}
+  rng = np.random.RandomState(seed)
+  block = max(1, steps // rounds)
+  samples = {n: [] for n in sizes}
   try:
-    env.reset()
-    rng = np.random.RandomState(seed)
-    shape = (n_envs,) + env.action_space.shape
-    for _ in range(10):  # warm-up
-      env.step(rng.uniform(-1, 1, size=shape).astype(np.float32))
-    start = time.perf_counter()
-    for _ in range(steps):
-      env.step(rng.uniform(-1, 1, size=shape).astype(np.float32))
-    return n_envs * steps / (time.perf_counter() - start)
+    for n, env in envs.items():
+      env.reset()
+      for _ in range(10):  # warm-up
+        env.step(rng.uniform(-1, 1, size=(n,) + env.action_space.shape)
+                 .astype(np.float32))
+    for _ in range(rounds):
+      for n, env in envs.items():
+        actions = rng.uniform(-1, 1, size=(block, n) + env.action_space.shape)
+        actions = actions.astype(np.float32)
+        start = time.perf_counter()
+        for action in actions:
+          env.step(action)
+        samples[n].append(n * block / (time.perf_counter() - start))
   finally:
-    env.close()
+    for env in envs.values():
+      env.close()
+  result = {'vec_steps_per_s': {n: float(np.median(v))
+                                for n, v in samples.items()},
+            'vec_samples': samples}
+  if 1 in sizes and len(sizes) > 1:
+    ratios = np.array(samples[max(sizes)]) / np.array(samples[1])
+    result['vec_scaling'] = float(np.median(ratios))
+  return result
 
 
 def measure_ppo(task_name, seed, env_steps_per_s):
@@ -393,12 +420,12 @@ def benchmark_task(task_name):
   result.update(measure_resets(task_name, seed, _RESETS.value))
   if _MEMORY.value:
     result.update(measure_memory(task_name))
-  vec = {}
-  for n in (int(x) for x in _N_ENVS.value):
-    vec[n] = measure_vec(task_name, seed, n, _VEC_STEPS.value)
-  result['vec_steps_per_s'] = vec
-  if 1 in vec and len(vec) > 1:
-    result['vec_scaling'] = vec[max(vec)] / vec[1]
+  sizes = sorted({int(x) for x in _N_ENVS.value})
+  if sizes:
+    result.update(measure_vec(task_name, seed, sizes, _VEC_STEPS.value,
+                              _VEC_ROUNDS.value))
+  else:
+    result['vec_steps_per_s'] = {}
   return result
 
 
@@ -454,6 +481,7 @@ def main(argv):
                   'mujoco': mujoco.__version__},
       'flags': {'steps': _STEPS.value, 'block': _BLOCK.value,
                 'n_envs': _N_ENVS.value, 'vec_steps': _VEC_STEPS.value,
+                'vec_rounds': _VEC_ROUNDS.value,
                 'seed': _SEED.value},
       'tasks': results,
   }
