@@ -220,16 +220,45 @@ class ContactStates:
   """`contact_states` for points that sit in fixed rows of one array.
 
   The task gathers every site it reads in one (R, 3) array per control step
-  and calls this with it. The result is `contact_states`', computed the way
+  and calls this with it. The result is `contact_states`', computed as
   `_segments_cross` computes it -- the same coefficient matrix, the same
-  segment rows, the same matrix product and comparisons, on the segments
-  whose bounding box meets the surfaces' -- but with each of its arrays
-  gathered at once by index arrays fixed here, rather than assembled from
-  slices, concatenations and transposes: about 40 NumPy calls instead of 70
-  (the test runs every control step, and what costs is the calls, not the
-  arithmetic).
+  segment rows, the same matrix product and comparisons -- but with each of
+  its arrays gathered at once by index arrays fixed here into persistent
+  buffers (`take`'s and the ufuncs' `out`), rather than assembled from
+  slices, concatenations and transposes: about 22 NumPy calls instead of
+  70. The test runs every control step, right after the physics has
+  evicted NumPy's code and data from the caches, and what costs there is
+  the number of calls (about 2 us each), not the arithmetic.
 
-  The scratch array is reused: one instance serves one caller at a time.
+  Three reformulations, each exact except where noted:
+
+  * Every segment is tested, with no bounding-box filter (which cost a
+    third of the calls, and gave arrays of varying size). The filter only
+    dropped segments outside the box of all corners, which cannot cross a
+    triangle. The products of the other segments are the filtered test's,
+    bit for bit, except when a single segment was near: NumPy's matmul then
+    multiplies one row by BLAS's gemv, whose rounding differs from gemm's
+    at the 1e-16 level, so the filtered test could differ from
+    `is_controlled` and `is_disabled` (all segments, one gemm) at exact
+    ties (a keypoint exactly on a triangle's edge or plane: 9 of 30000
+    cases on a 1 cm grid). This test is theirs: the same booleans on those
+    30000 cases, and the filtered test's on the ~150k-case corpus and the
+    recorded trajectories.
+  * The coefficients' negated entries are computed negated rather than
+    multiplied by -1: a x b with its operands swapped (b x a), v0 - v1 for
+    -edge1, the dot products of v0 with -n. Rounding is symmetric, so these
+    are the same numbers up to the sign of a zero (x - x is +0, where
+    -(x - x) is -0), which changes no sum that is not zero and no
+    comparison made here (a zero det is parallel; +-0 / det >= 0).
+  * The conditions u, v, t >= 0, u + v <= 1, t <= 1 are tested as one
+    minimum: min(u, v, t, 1 - t, 1 - (u + v)) >= 0 (1 - x >= 0 exactly
+    when x <= 1: a difference is 0 only when its operands are equal, and
+    otherwise keeps the exact difference's sign). A parallel pair (|det|
+    below _EPSILON) fails, as in `_segments_cross`; det is checked only
+    when there is something to check: exactly zero (no division then), or a
+    crossing to confirm.
+
+  The buffers are reused: one instance serves one caller at a time.
   """
 
   def __init__(self, keypoint_rows, surface_rows,
@@ -244,6 +273,7 @@ class ContactStates:
                        'keypoint rows.')
     n = len(keypoint_rows)
     m = _NUM_TRIANGLES
+    s = n - 1  # segments.
     self._up = _UP * height
     # Scratch rows: 0 is zero; 1..12 the corners (the 10 surface points,
     # then B and W, which get raised: rows 11 and 12); 13.. the keypoints.
@@ -253,115 +283,123 @@ class ContactStates:
     corner = lambda i: 1 + np.asarray(i)
     keypoint = lambda i: 13 + np.asarray(i)
     v0, v1, v2 = (corner(_SURFACE_TRIANGLES[:, j]) for j in range(3))
-    segment = np.arange(n - 1)
-    # One subtraction makes W = [edge1; edge2; v0; D; O] (rows of 3): the
-    # triangles' edges and first vertex, and each segment's direction
-    # D = P_{i+1} - P_i and origin O = P_i (v0 and O minus the zero row:
-    # the same numbers).
-    self._minuend = _flat(np.concatenate(
-        [v1, v2, v0, keypoint(segment + 1), keypoint(segment)]))
-    self._subtrahend = _flat(np.concatenate(
-        [v0, v0, np.zeros(m, int), keypoint(segment), np.zeros(n - 1, int)]))
-    d_row, o_row = 3 * m, 3 * m + n - 1  # first rows of D and O in W.
+    segment = np.arange(s)
+    # One subtraction of two gathered halves makes W = [edge1; edge2; v0;
+    # -edge1; D; O] (rows of 3): the triangles' edges, first vertex and
+    # negated first edge (v0 - v1), and each segment's direction
+    # D = P_{i+1} - P_i and origin O = P_i (v0 and O minus the zero row: the
+    # same numbers).
+    self._operands = np.stack([
+        _flat(np.concatenate([v1, v2, v0, v0, keypoint(segment + 1),
+                              keypoint(segment)])),
+        _flat(np.concatenate([v0, v0, np.zeros(m, int), v1,
+                              keypoint(segment), np.zeros(s, int)]))])
+    e1_row, e2_row, v0_row, minus_e1_row = 0, m, 2 * m, 3 * m
+    d_row, o_row = 4 * m, 4 * m + s  # first rows of D and O in W.
     # Then one cross product of row pairs (a, b), a[next] * b[previous] -
     # a[previous] * b[next], gives X = [edge1 x edge2 (the normals n);
-    # edge2 x v0; v0 x edge1; O x D] (`_segments_cross`' crosses and
-    # segment rows).
-    rows_a = np.concatenate([np.arange(3 * m), o_row + segment])
-    rows_b = np.concatenate([np.r_[m:3 * m, 0:m], d_row + segment])
+    # edge2 x edge1 (-n); v0 x edge2 (-(edge2 x v0)); edge1 x v0
+    # (-(v0 x edge1)); O x D].
+    tri = np.arange(m)
+    rows_a = np.concatenate([e1_row + tri, e2_row + tri, v0_row + tri,
+                             e1_row + tri, o_row + segment])
+    rows_b = np.concatenate([e2_row + tri, e1_row + tri, e2_row + tri,
+                             v0_row + tri, d_row + segment])
     a = 3 * rows_a[:, None]
     b = 3 * rows_b[:, None]
     self._cross = np.stack([
         np.stack([a + _NEXT, a + _PREVIOUS]).reshape(2, -1),
         np.stack([b + _PREVIOUS, b + _NEXT]).reshape(2, -1)])
-    self._v0 = slice(3 * 2 * m, 3 * 3 * m)  # v0 in flat W.
-    self._normals = slice(0, 3 * m)  # n in flat X.
-    # Source = [X; W; v0 . n; 0; 1], flat, and where `_segments_cross`' two
+    # Source = [X; W; v0 . -n; 0; 1], flat, and where `_segments_cross`' two
     # matrices take their entries from it.
-    x_size = 3 * (3 * m + n - 1)
-    w_size = 3 * (3 * m + 2 * (n - 1))
+    x_size = 3 * (4 * m + s)
+    w_size = 3 * (4 * m + 2 * s)
     w_at, dot_at = x_size, x_size + w_size
     zero_at, one_at = dot_at + m, dot_at + m + 1
+    n_at, minus_n_at, minus_a_at, minus_b_at, od_at = (
+        3 * r for r in (0, m, 2 * m, 3 * m, 4 * m))
     index = np.full((10, 4 * m), zero_at)
-    sign = np.ones((10, 4 * m))
     for j in range(m):
       for r in range(3):
-        for block in range(3):  # rows 0:3: -(n, edge2 x v0, v0 x edge1).T.
-          index[r, block * m + j] = 3 * (block * m + j) + r
-          sign[r, block * m + j] = -1.0
-        index[3 + r, m + j] = w_at + 3 * (m + j) + r  # edge2.T.
-        index[3 + r, 2 * m + j] = w_at + 3 * j + r  # -edge1.T.
-        sign[3 + r, 2 * m + j] = -1.0
-        index[6 + r, 3 * m + j] = 3 * j + r  # n.T.
-      index[9, 3 * m + j], sign[9, 3 * m + j] = dot_at + j, -1.0  # -v0 . n.
-    self._coefficient_index, self._coefficient_sign = index, sign
+        # Rows 0:3: -(n, edge2 x v0, v0 x edge1).T.
+        index[r, j] = minus_n_at + 3 * j + r
+        index[r, m + j] = minus_a_at + 3 * j + r
+        index[r, 2 * m + j] = minus_b_at + 3 * j + r
+        index[3 + r, m + j] = w_at + 3 * (e2_row + j) + r  # edge2.T.
+        index[3 + r, 2 * m + j] = w_at + 3 * (minus_e1_row + j) + r  # -e1.T
+        index[6 + r, 3 * m + j] = n_at + 3 * j + r  # n.T.
+      index[9, 3 * m + j] = dot_at + j  # -v0 . n.
+    self._coefficient_index = index
     # Segment rows (D, O x D, O, 1).
     self._segment_index = np.concatenate([
         w_at + 3 * (d_row + segment)[:, None] + np.arange(3),
-        3 * (3 * m + segment)[:, None] + np.arange(3),
+        od_at + 3 * segment[:, None] + np.arange(3),
         w_at + 3 * (o_row + segment)[:, None] + np.arange(3),
-        np.full((n - 1, 1), one_at)], axis=1)
-    # The source lives in one persistent array that the steps below write
-    # into (ufuncs' `out`), through views made here once.
+        np.full((s, 1), one_at)], axis=1)
+    # The persistent arrays that the steps below write into, and their
+    # views, made here once.
     self._source = np.zeros(dot_at + m + 2)
     self._source[one_at] = 1.0
     self._x = self._source[:x_size]
     self._w = self._source[w_at:w_at + w_size]
     self._dots = self._source[dot_at:dot_at + m]
-    self._v0_rows = self._w[self._v0].reshape(m, 3)
-    self._normal_rows = self._x[self._normals].reshape(m, 3)
-    self._products_of_normals = np.empty((m, 3))
-    self._raised = self._scratch[11:13]
+    self._v0_rows = self._w[3 * v0_row:3 * (v0_row + m)].reshape(m, 3)
+    self._minus_normal_rows = self._x[minus_n_at:minus_n_at + 3 * m].reshape(
+        m, 3)
     self._scratch_points = self._scratch[1:]
+    self._raised = self._scratch[11:13]
     self._flat = self._scratch.ravel()
-    self._corners = self._scratch[1:13]
-    self._starts = self._scratch[13:-1]
-    self._ends = self._scratch[14:]
-    self._n = n
+    self._gathered_operands = np.empty(self._operands.shape)
+    self._gathered = np.empty(self._cross.shape)
+    self._factors = np.empty(self._cross.shape[1:])
+    self._products_of_normals = np.empty((m, 3))
+    self._coefficients = np.empty(index.shape)
+    self._segments = np.empty(self._segment_index.shape)
+    self._products = np.empty((s, 4 * m))
+    self._det = self._products[:, :m]
+    self._numerators = self._products[:, m:].reshape(s, 3, m)
+    # (S, 5, M): u, v, t, then 1 - t and 1 - (u + v).
+    self._terms = np.empty((s, 5, m))
+    self._uvt = self._terms[:, :3]
+    self._u, self._v, self._t, self._one_minus_t, self._one_minus_uv = (
+        self._terms[:, i] for i in range(5))
+    self._least = np.empty((s, m))
+    self._pair_crossed = np.empty((s, m), bool)
 
   def __call__(self, points):
     """(1_controlled, 1_disabled) of the keypoints and surface points in
     `points` (an (R, 3) float array, rows as given to the constructor)."""
-    near, products = self._products(points)
-    if products is None:
-      return False, False
-    m = _NUM_TRIANGLES
-    det = products[:, :m]
-    # A pair whose det is below _EPSILON is parallel: NaN makes its u, v, t
-    # fail every comparison (as `_segments_cross`' ~parallel mask does).
-    parallel = np.abs(det) < _EPSILON
-    if _ANY(parallel, axis=None):
-      det = np.where(parallel, np.nan, det)
-    uvt = products[:, m:].reshape(-1, 3, m) / det[:, None]
-    crossed = _ANY((_MIN(uvt, axis=1) >= 0)
-                   & (np.maximum(uvt[:, 0] + uvt[:, 1], uvt[:, 2]) <= 1),
-                   axis=0).tolist()
-    return any(crossed[:_NUM_CONTROLLED]), any(crossed[_NUM_CONTROLLED:])
-
-  def _products(self, points):
-    """(near, products): the bounding-box mask of the segments and
-    `_segments_cross`' matrix product for the near ones (None if none)."""
-    self._scratch_points[...] = points[self._rows]
+    # The points, the raised corners, then W, X, the dot products, the two
+    # matrices and their product (see `_segments_cross`).
+    points.take(self._rows, axis=0, out=self._scratch_points)
     np.add(self._raised, self._up, out=self._raised)
-    starts, ends = self._starts, self._ends
-    # The corners' bounding box: a sorted copy's first and last rows (the
-    # same numbers as their min and max, in one call fewer).
-    box = self._corners.copy()
-    box.sort(axis=0)
-    near = _ALL(
-        (np.maximum(starts, ends) >= box[0])
-        & (np.minimum(starts, ends) <= box[-1]), axis=1)
-    if not _ANY(near, axis=None):
-      return near, None
-    w = self._w
-    flat = self._flat
-    np.subtract(flat[self._minuend], flat[self._subtrahend], out=w)
-    g = w[self._cross]
-    p = g[0] * g[1]
+    operands = self._flat.take(self._operands, out=self._gathered_operands)
+    np.subtract(operands[0], operands[1], out=self._w)
+    g = self._w.take(self._cross, out=self._gathered)
+    p = np.multiply(g[0], g[1], out=self._factors)
     np.subtract(p[0], p[1], out=self._x)
-    np.add.reduce(np.multiply(self._v0_rows, self._normal_rows,
+    np.add.reduce(np.multiply(self._v0_rows, self._minus_normal_rows,
                               out=self._products_of_normals),
                   axis=1, out=self._dots)
     source = self._source
-    coefficients = source[self._coefficient_index] * self._coefficient_sign
-    return near, source[self._segment_index[near]] @ coefficients
+    np.matmul(source.take(self._segment_index, out=self._segments),
+              source.take(self._coefficient_index, out=self._coefficients),
+              out=self._products)
+    det = self._det
+    # (A det of magnitude below ~1e-300, far below _EPSILON, could overflow
+    # the division; the products of real coordinates are 0 or far above.)
+    if _ALL(det, axis=None):
+      np.divide(self._numerators, det[:, None], out=self._uvt)
+    else:  # A zero det: no division by it (NaN fails every comparison).
+      det = np.where(np.abs(det) < _EPSILON, np.nan, det)
+      np.divide(self._numerators, det[:, None], out=self._uvt)
+    np.subtract(1.0, self._t, out=self._one_minus_t)
+    np.subtract(1.0, np.add(self._u, self._v, out=self._one_minus_uv),
+                out=self._one_minus_uv)
+    crossed = np.greater_equal(_MIN(self._terms, axis=1, out=self._least),
+                               0.0, out=self._pair_crossed)
+    triangles = _ANY(crossed, axis=0).tolist()
+    if any(triangles):  # Parallel pairs (|det| < _EPSILON) do not cross.
+      crossed &= np.abs(self._det) >= _EPSILON
+      triangles = _ANY(crossed, axis=0).tolist()
+    return any(triangles[:_NUM_CONTROLLED]), any(triangles[_NUM_CONTROLLED:])
