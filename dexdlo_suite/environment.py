@@ -59,6 +59,11 @@ import mujoco
 import numpy as np
 
 _RK4 = int(mujoco.mjtIntegrator.mjINT_RK4)
+
+# The attribute that marks an observable whose callable returns a new
+# ndarray, or a view of one, that nobody writes into (see `_Updater.reset`).
+FRESH_ARRAY = 'fresh_array'
+
 _SUBSTEP_HOOKS = ('before_substep', 'after_substep')
 
 
@@ -115,8 +120,13 @@ class _Updater(updater_module.Updater):
                 for enabled in enabled_list))
     # What the lean paths touch, looked up once per reset: each observable's
     # callable and the deque of its (one) arrived observation.
+    # An observable marked `fresh_array` (the task's) returns an ndarray
+    # that nothing writes into afterwards: the buffer may keep it rather
+    # than a copy, since every read copies it (`get_observation`,
+    # `Buffer.read`) and the next update replaces it.
     self._lean_updates = tuple(
-        (enabled.observation_callable, enabled.buffer._arrived_deque)
+        (enabled.observation_callable, enabled.buffer._arrived_deque,
+         getattr(enabled.observable, FRESH_ARRAY, False) is True)
         for enabled in enabled_list) if self._lean else ()
     self._lean_reads = tuple(
         (name, enabled.buffer._arrived_deque)
@@ -131,9 +141,10 @@ class _Updater(updater_module.Updater):
     if self._lean:
       # The arrived observation, made anew as `insert` would make it:
       # timestamp and arrival the counter, delay 0, a copy of the value.
-      for observation_callable, arrived in self._lean_updates:
+      for observation_callable, arrived, fresh in self._lean_updates:
         observation = arrived[0]
-        observation.value = np.array(observation_callable())
+        value = observation_callable()
+        observation.value = value if fresh else np.array(value)
         observation.timestamp = observation.arrival = counter
     else:
       for enabled in self._enabled_list:

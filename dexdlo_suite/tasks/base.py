@@ -41,6 +41,7 @@ import numpy as np
 
 from dexdlo_suite import arena as arena_module
 from dexdlo_suite import dlo as dlo_module
+from dexdlo_suite import environment
 from dexdlo_suite import geometry
 from dexdlo_suite import props
 from dexdlo_suite import randomization
@@ -833,6 +834,10 @@ class DLOGoalTask(composer.Task):
                    else randomization.GaussianNoise(sigma, noise_scale))
       obs = observable.Generic(callables[name], corruptor=corruptor)
       obs.enabled = True
+      # Every value above is a new array (or a view of one that `_measure`
+      # made this step), and so is a corrupted one: the environment's
+      # observation buffers keep it uncopied (environment.FRESH_ARRAY).
+      setattr(obs, environment.FRESH_ARRAY, True)
       observables[name] = obs
     return observables
 
