@@ -372,6 +372,14 @@ class DLOGoalTask(composer.Task):
     self._dlo_geom_ids = np.array(bind(self._dlo.capsules).element_id)
     self._dlo_joint_ids = np.array(bind(self._dlo.joints).element_id)
     self._actuator_ids = np.array(bind(self._hand.actuators).element_id)
+    # The actuators' slice of ctrl when they are consecutive (they are: the
+    # hand's are the model's only ones), which a write takes faster than the
+    # index array; the same elements.
+    ids = self._actuator_ids
+    self._actuator_index = (
+        slice(int(ids[0]), int(ids[-1]) + 1)
+        if len(ids) and np.array_equal(ids, np.arange(ids[0], ids[-1] + 1))
+        else ids)
     self._ctrl_range = np.array(physics.model.actuator_ctrlrange[
         self._actuator_ids])
     joint_ids = np.array(bind(self._hand.joints).element_id)
@@ -575,7 +583,7 @@ class DLOGoalTask(composer.Task):
     previous = self._previous_target
     target = target.clip(self._ctrl_low, self._ctrl_high).clip(
         previous - MAX_TARGET_CHANGE, previous + MAX_TARGET_CHANGE)
-    self._data_views(physics).ctrl[self._actuator_ids] = target
+    self._data_views(physics).ctrl[self._actuator_index] = target
     self._previous_target = target
 
   def after_step(self, physics, random_state):
