@@ -352,17 +352,22 @@ class ContactStates:
     self._gathered_operands = np.empty(self._operands.shape)
     self._gathered = np.empty(self._cross.shape)
     self._factors = np.empty(self._cross.shape[1:])
-    self._products_of_normals = np.empty((m, 3))
+    # (3, M): the sums over the first axis add contiguous rows, in the
+    # order (x + y) + z of a sum over the last axis of (M, 3).
+    self._products_of_normals = np.empty((3, m))
     self._coefficients = np.empty(index.shape)
     self._segments = np.empty(self._segment_index.shape)
     self._products = np.empty((s, 4 * m))
     self._det = self._products[:, :m]
-    self._numerators = self._products[:, m:].reshape(s, 3, m)
-    # (S, 5, M): u, v, t, then 1 - t and 1 - (u + v).
-    self._terms = np.empty((s, 5, m))
-    self._uvt = self._terms[:, :3]
+    # (3, S, M) views: the numerators of u, v, t.
+    self._numerators = self._products[:, m:].reshape(s, 3, m).transpose(
+        1, 0, 2)
+    # (5, S, M): u, v, t, then 1 - t and 1 - (u + v) (the minimum over the
+    # first axis is elementwise over contiguous blocks).
+    self._terms = np.empty((5, s, m))
+    self._uvt = self._terms[:3]
     self._u, self._v, self._t, self._one_minus_t, self._one_minus_uv = (
-        self._terms[:, i] for i in range(5))
+        self._terms)
     self._least = np.empty((s, m))
     self._pair_crossed = np.empty((s, m), bool)
 
@@ -378,9 +383,9 @@ class ContactStates:
     g = self._w.take(self._cross, out=self._gathered)
     p = np.multiply(g[0], g[1], out=self._factors)
     np.subtract(p[0], p[1], out=self._x)
-    np.add.reduce(np.multiply(self._v0_rows, self._minus_normal_rows,
-                              out=self._products_of_normals),
-                  axis=1, out=self._dots)
+    np.multiply(self._v0_rows, self._minus_normal_rows,
+                out=self._products_of_normals.T)
+    np.add.reduce(self._products_of_normals, axis=0, out=self._dots)
     source = self._source
     np.matmul(source.take(self._segment_index, out=self._segments),
               source.take(self._coefficient_index, out=self._coefficients),
@@ -389,14 +394,14 @@ class ContactStates:
     # (A det of magnitude below ~1e-300, far below _EPSILON, could overflow
     # the division; the products of real coordinates are 0 or far above.)
     if _ALL(det, axis=None):
-      np.divide(self._numerators, det[:, None], out=self._uvt)
+      np.divide(self._numerators, det, out=self._uvt)
     else:  # A zero det: no division by it (NaN fails every comparison).
       det = np.where(np.abs(det) < _EPSILON, np.nan, det)
-      np.divide(self._numerators, det[:, None], out=self._uvt)
+      np.divide(self._numerators, det, out=self._uvt)
     np.subtract(1.0, self._t, out=self._one_minus_t)
     np.subtract(1.0, np.add(self._u, self._v, out=self._one_minus_uv),
                 out=self._one_minus_uv)
-    crossed = np.greater_equal(_MIN(self._terms, axis=1, out=self._least),
+    crossed = np.greater_equal(_MIN(self._terms, axis=0, out=self._least),
                                0.0, out=self._pair_crossed)
     triangles = _ANY(crossed, axis=0).tolist()
     if any(triangles):  # Parallel pairs (|det| < _EPSILON) do not cross.
