@@ -66,10 +66,9 @@ def is_dropped(keypoints, palm, floor_height, palm_rule_armed=True):
   palm, on the rule's boundary, so before that it means nothing.
   """
   keypoints = np.asarray(keypoints)
-  if keypoints[:, 2].max() - floor_height < DROP_FLOOR_CLEARANCE:
-    return True
-  return bool(palm_rule_armed
-              and nearest_palm_distance(keypoints, palm) > DROP_PALM_DISTANCE)
+  return is_dropped_by(keypoints[:, 2].max(),
+                       nearest_palm_distance(keypoints, palm), floor_height,
+                       palm_rule_armed)
 
 
 def is_dropped_by(highest_keypoint, nearest_palm, floor_height,
