@@ -62,7 +62,8 @@ _BLOCK = flags.DEFINE_integer(
 _N_ENVS = flags.DEFINE_list('n_envs', ['1', '2'],
                             'SubprocVecEnv sizes to measure (empty: skip).')
 _VEC_STEPS = flags.DEFINE_integer(
-    'vec_steps', 300, 'Vector-env steps per SubprocVecEnv measurement.',
+    'vec_steps', 300, 'Vector-env steps per SubprocVecEnv size, split into '
+    '--vec_rounds interleaved blocks (the README figures use 4000).',
     lower_bound=10)
 _VEC_ROUNDS = flags.DEFINE_integer(
     'vec_rounds', 5, 'Interleaved rounds that --vec_steps is split into.',
