@@ -17,7 +17,8 @@ the actuators' control ranges; the task then applies its 0.4 rad limit):
   recompile (`recompile_mjcf_every_episode=True`);
 - `peak_rss_mb` (one environment in a fresh process, VmHWM) and
   `env_rss_mb` (that minus the same process right after its imports);
-- `vec_steps_per_s[n]` for `--n_envs` in SB3's SubprocVecEnv (median of
+- `vec_steps_per_s[n]` for `--n_envs` in SB3's SubprocVecEnv, its workers
+  pinned one per core as `agents.train` runs them (`--pin_workers`; median of
   `--vec_rounds` blocks, the sizes interleaved), and the scaling: the median
   over rounds of the largest size's throughput over one environment's;
 - `split`: the share of a step spent in physics, observables, contact-state
@@ -68,6 +69,9 @@ _VEC_STEPS = flags.DEFINE_integer(
 _VEC_ROUNDS = flags.DEFINE_integer(
     'vec_rounds', 5, 'Interleaved rounds that --vec_steps is split into.',
     lower_bound=1)
+_PIN_WORKERS = flags.DEFINE_boolean(
+    'pin_workers', True, 'Pin SubprocVecEnv worker i to the i-th core, as '
+    'agents.train does (False: SB3\'s plain SubprocVecEnv).')
 _RESETS = flags.DEFINE_integer('resets', 5, 'Resets timed per kind.',
                                lower_bound=1)
 _SEED = flags.DEFINE_integer('seed', 0, 'Environment and action seed.')
@@ -315,10 +319,14 @@ def measure_vec(task_name, seed, sizes, steps, rounds):
   median over rounds of the round's largest-to-1 ratio (paired within a
   round: drifts in the machine's speed cancel).
   """
-  from stable_baselines3.common import vec_env  # pylint: disable=g-import-not-at-top
-  envs = {n: vec_env.SubprocVecEnv([
-      functools.partial(make_gym_env, task_name, seed + i) for i in range(n)])
-          for n in sizes}
+  # pylint: disable=g-import-not-at-top
+  from stable_baselines3.common import vec_env
+  from agents import common
+  # pylint: enable=g-import-not-at-top
+  cls = (common.pinned_subproc_vec_env() if _PIN_WORKERS.value
+         else vec_env.SubprocVecEnv)
+  envs = {n: cls([functools.partial(make_gym_env, task_name, seed + i)
+                  for i in range(n)]) for n in sizes}
   rng = np.random.RandomState(seed)
   block = max(1, steps // rounds)
   samples = {n: [] for n in sizes}
@@ -481,7 +489,8 @@ def main(argv):
                   'load_average': os.getloadavg(),
                   'mujoco': mujoco.__version__},
       'flags': {'steps': _STEPS.value, 'block': _BLOCK.value,
-                'n_envs': _N_ENVS.value, 'vec_steps': _VEC_STEPS.value,
+                'n_envs': _N_ENVS.value, 'pin_workers': _PIN_WORKERS.value,
+                'vec_steps': _VEC_STEPS.value,
                 'vec_rounds': _VEC_ROUNDS.value,
                 'seed': _SEED.value},
       'tasks': results,

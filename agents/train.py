@@ -95,6 +95,11 @@ _UPDATE_THREADS = flags.DEFINE_integer(
     '1.55x faster than 1 (but 6x slower while another job held a core; then '
     'pass 1). An execution setting: the PPO computation is the same.',
     lower_bound=0)
+_PIN_WORKERS = flags.DEFINE_bool(
+    'pin_workers', True, 'With --n_envs > 1: pin SubprocVecEnv worker i to '
+    'the i-th core (mod the core count); unpinned workers move between cores '
+    'and lose their caches. An execution setting: the environments are the '
+    'same.')
 _PLOT = flags.DEFINE_bool('plot', True, 'Write curves.png at the end.')
 
 EVAL_SEED_OFFSET = 10_000  # the evaluation env's seed is seed + this.
@@ -122,9 +127,7 @@ class Trainer:
     # Heavy imports here, so `--help` and flag errors are fast.
     # pylint: disable=g-import-not-at-top
     import numpy as np
-    from stable_baselines3.common import env_util
     from stable_baselines3.common import logger as sb3_logger
-    from stable_baselines3.common import vec_env
     import torch
     from torch.utils import tensorboard
     from agents import common
@@ -141,10 +144,9 @@ class Trainer:
 
     factory = common.env_factory(config['task'], config['task_kwargs'],
                                  config['max_episode_steps'])
-    self.env = env_util.make_vec_env(
-        factory, n_envs=config['n_envs'], seed=config['seed'],
-        vec_env_cls=(vec_env.SubprocVecEnv if config['n_envs'] > 1
-                     else vec_env.DummyVecEnv))
+    self.env = common.make_vec_env(
+        factory, config['n_envs'], config['seed'],
+        pin_workers=config.get('pin_workers', True))
     self.eval_env = factory()
     self.eval_seed = config['seed'] + EVAL_SEED_OFFSET
     self.eval_env_seeded = False
@@ -414,7 +416,7 @@ def _config_from_flags():
       max_episode_steps=_MAX_EPISODE_STEPS.value,
       ppo_kwargs=ppo_kwargs_from_flags(), device=_DEVICE.value,
       progress_bar=_PROGRESS_BAR.value, torch_threads=_TORCH_THREADS.value,
-      update_threads=_UPDATE_THREADS.value,
+      update_threads=_UPDATE_THREADS.value, pin_workers=_PIN_WORKERS.value,
       plot=_PLOT.value)
 
 

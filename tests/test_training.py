@@ -304,3 +304,32 @@ def test_kills_at_random_moments_never_corrupt_a_checkpoint(tmp_path):
   assert result.returncode == 0, result.stderr[-3000:]
   assert _steps(logdir) == list(range(0, total + 1, ROLLOUT))
   assert common.list_checkpoints(logdir)[-1][0] == total
+
+
+def test_vec_env_workers_are_pinned_one_per_core():
+  import functools  # pylint: disable=g-import-not-at-top
+  import gymnasium  # pylint: disable=g-import-not-at-top
+  factory = functools.partial(gymnasium.make, 'CartPole-v1')
+  cpus = sorted(os.sched_getaffinity(0))
+  assert common.worker_cpus(3) == [cpus[i % len(cpus)] for i in range(3)]
+  pinned = common.make_vec_env(factory, 2, seed=0)
+  plain = common.make_vec_env(factory, 2, seed=0, pin_workers=False)
+  try:
+    assert [os.sched_getaffinity(p.pid) for p in pinned.processes] == [
+        {cpus[0]}, {cpus[1 % len(cpus)]}]
+    assert [os.sched_getaffinity(p.pid) for p in plain.processes] == [
+        set(cpus)] * 2
+    # Pinning changes where the workers run, not what they compute.
+    actions = np.zeros((5, 2), int)
+    for vec in (pinned, plain):
+      vec.reset()
+    for action in actions:
+      for a, b in zip(pinned.step(action), plain.step(action)):
+        if isinstance(a, np.ndarray):
+          np.testing.assert_array_equal(a, b)
+  finally:
+    pinned.close()
+    plain.close()
+  assert type(common.make_vec_env(factory, 1, seed=0)).__name__ == (
+      'DummyVecEnv')
+  assert os.sched_getaffinity(0) == set(cpus)  # this process: untouched.
