@@ -4,6 +4,11 @@ Versions are pinned to the ones the test suite ran on (BUILD_NOTES.md says
 why): MuJoCo results are bit-for-bit reproducible only on one version.
 torch is pinned to 2.13.0: on the build machine this resolves to a local CPU
 wheel; an unpinned torch pulls a multi-GB CUDA build.
+
+`dexdlo_suite._contact` is the contact-state test in C (geometry.py). It is
+optional: without a C compiler the install goes on and the test runs in NumPy
+(the same answers, about 0.1 ms slower per control step, and a warning).
+-ffp-contract=off: no fused multiply-adds, so every platform rounds alike.
 """
 
 import setuptools
@@ -17,6 +22,9 @@ setuptools.setup(
     + ['dexdlo_suite.assets'],
     package_dir={'dexdlo_suite.assets': 'assets'},
     package_data={'dexdlo_suite.assets': ['*.xml']},
+    ext_modules=[setuptools.Extension(
+        'dexdlo_suite._contact', sources=['dexdlo_suite/_contact.c'],
+        extra_compile_args=['-O2', '-ffp-contract=off'], optional=True)],
     python_requires='>=3.10',
     install_requires=[
         'absl-py>=2.1',

@@ -1,10 +1,15 @@
-"""The fast contact-state test agrees with the plain definitions.
+"""The fast contact-state tests agree with the plain definitions.
 
-`geometry.contact_states` (one batched, bounding-box-filtered test that the
-task runs every control step) must give exactly the answers of
-`is_controlled` / `is_disabled`, and `segment_triangle_intersections` those
-of a scalar Moller-Trumbore written out pair by pair.
+`geometry.contact_state_test` (what the task runs every control step: the C
+test of `_contact.c`, or NumPy's `ContactStates`) and `contact_states` must
+give the answers of `is_controlled` / `is_disabled`, and
+`segment_triangle_intersections` those of a scalar Moller-Trumbore written
+out pair by pair.
 """
+
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -78,3 +83,65 @@ def test_contact_states_far_from_the_hand_are_both_false():
 def test_contact_states_rejects_a_wrong_surface_point_count():
   with pytest.raises(ValueError, match=r'\(10, 3\)'):
     geometry.contact_states(np.zeros((25, 3)), np.zeros((9, 3)))
+
+
+def test_the_compiled_test_is_built():
+  assert geometry.COMPILED, (
+      'dexdlo_suite._contact is not built: reinstall the package (pip '
+      'install -e .) with a C compiler.')
+
+
+@pytest.mark.parametrize('compiled', [True, False])
+def test_contact_state_test_matches_the_definitions(compiled):
+  """Both implementations, with the points in scattered rows of a larger
+  array (as the task's gathered sites are)."""
+  rng = np.random.default_rng(3)
+  order = rng.permutation(40)  # 25 keypoints, 10 surface points, 5 others.
+  test = geometry.contact_state_test(order[:25], order[25:35],
+                                     compiled=compiled)
+  seen = set()
+  for _ in range(1500):
+    keypoints, thumb, index, wrist, base = _random_scene(rng)
+    points = rng.normal(size=(40, 3))
+    points[order[:35]] = np.concatenate([keypoints, thumb, index,
+                                         [wrist, base]])
+    expected = (geometry.is_controlled(keypoints, thumb, index),
+                geometry.is_disabled(keypoints, thumb[3], wrist, base))
+    assert test(points) == expected
+    seen.add(expected)
+  assert seen == {(False, False), (True, False), (False, True), (True, True)}
+
+
+def test_the_compiled_test_checks_its_arguments():
+  test = geometry.contact_state_test(np.arange(25), np.arange(25, 35),
+                                     compiled=True)
+  points = np.zeros((35, 3))
+  assert test(points) == (False, False)
+  with pytest.raises(ValueError, match='points must be a 2-D array'):
+    test(points.astype(np.float32))
+  with pytest.raises(ValueError, match=r'shape \(R, 3\)'):
+    test(np.zeros((35, 4)))
+  with pytest.raises(IndexError, match='outside the 30 points'):
+    test(np.zeros((30, 3)))
+  with pytest.raises(TypeError, match='C-contiguous'):
+    test(np.zeros((3, 35)).T)
+  with pytest.raises(ValueError, match='10 surface rows'):
+    geometry.contact_state_test(np.arange(25), np.arange(25, 34))
+
+
+@pytest.mark.parametrize('value, compiled', [('numpy', False),
+                                             ('compiled', True),
+                                             ('fortran', None)])
+def test_the_environment_variable_picks_the_test(value, compiled):
+  result = subprocess.run(
+      [sys.executable, '-c',
+       'from dexdlo_suite import geometry; print(geometry.COMPILED)'],
+      env=dict(os.environ, DEXDLO_CONTACT_TEST=value), capture_output=True,
+      text=True, timeout=60)
+  if compiled is None:
+    assert result.returncode != 0
+    assert "DEXDLO_CONTACT_TEST must be one of ('compiled', 'numpy')" in (
+        result.stderr)
+  else:
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == str(compiled)

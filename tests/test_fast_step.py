@@ -166,3 +166,16 @@ def test_a_time_limit_ends_episodes_as_in_composer():
   fast_run, slow_run = _run(fast, 60), _run(slow, 60)
   _assert_same(fast_run, slow_run)
   assert [r[0] for r in fast_run].count(2) >= 2  # LAST steps.
+
+
+@pytest.mark.parametrize('task', ['grab_left', 'end_tip_control'])
+def test_the_compiled_contact_test_gives_numpys_episodes(task, monkeypatch):
+  from dexdlo_suite import geometry  # pylint: disable=g-import-not-at-top
+  kwargs = {'initial_successes': 1000}
+  compiled = _load(task, True, kwargs)
+  monkeypatch.setattr(geometry, 'COMPILED', False)
+  numpy_test = _load(task, True, kwargs)
+  assert isinstance(numpy_test.task._contact_states, geometry.ContactStates)
+  assert not isinstance(compiled.task._contact_states, geometry.ContactStates)
+  _assert_same(_run(compiled, 150, reset_every=50),
+               _run(numpy_test, 150, reset_every=50))

@@ -404,7 +404,7 @@ class DLOGoalTask(composer.Task):
         [self._keypoint_ids, self._fingertip_ids, [self._palm_id],
          self._surface_point_ids])
     self._num_keypoints, self._num_fingertips = n, f
-    self._contact_states = geometry.ContactStates(
+    self._contact_states = geometry.contact_state_test(
         np.arange(n), np.arange(n + f + 1, n + f + 11))
     self._ctrl_low = self._ctrl_range[:, 0].copy()
     self._ctrl_high = self._ctrl_range[:, 1].copy()
