@@ -715,15 +715,17 @@ class DLOGoalTask(composer.Task):
     is elementwise, or reduces the same axes of arrays of the same layout,
     as in the plain formulas, so the values are the same, bit for bit."""
     views = self._data_views(physics)
-    sites = views.site_xpos[self._measured_site_ids]
+    # `take` gathers what fancy indexing does, with less dispatch (2-3 us
+    # less each, right after the physics).
+    sites = views.site_xpos.take(self._measured_site_ids, axis=0)
     flat = sites.ravel()
     n, f = self._num_keypoints, self._num_fingertips
     keypoints = sites[:n]
     controlled, disabled = self._contact_states(sites)
     controlled_keypoint = keypoints[self._config.controlled_keypoint]
     state = StepState(
-        hand_qpos=views.qpos[self._hand_qpos_ids],
-        hand_qvel=views.qvel[self._hand_dof_ids],
+        hand_qpos=views.qpos.take(self._hand_qpos_ids),
+        hand_qvel=views.qvel.take(self._hand_dof_ids),
         keypoints=keypoints,
         fingertips=sites[n:n + f],
         palm=sites[n + f],
