@@ -11,6 +11,19 @@ and recompiles only when the task's `mjcf_changed` says the model differs
 from the compiled one; with `recompile_mjcf_every_episode=True`, or a task
 without `mjcf_changed`, it behaves exactly as composer.Environment.
 
+Reshaping in place (`reshape_in_place=True`, the default): when the model
+changed, the task's `update_model_in_place(physics)` is asked first. It
+brings the compiled model to what a fresh compile of the current MJCF gives,
+bit for bit (`dexdlo_suite.reshape`), and returns True, or returns False when
+it cannot; only then is the MJCF recompiled. After an update in place the
+environment does what composer does after a compile, on the same `Physics`:
+its data is reset as a new one starts (`physics.reset()`), its rendering
+contexts (which keep `stat.extent`-dependent values) are freed, the
+`after_compile` hooks run and the observation updater is rebuilt -- so an
+episode is the same, bit for bit, as with a recompile.
+`reshape_in_place=False` always recompiles (the reference it is tested
+against).
+
 Fast stepping (`fast_step=True`, the default): a control step is 5 physics
 substeps, and composer runs each through Python -- the substep hooks, a
 `physics.step()` with its warning-checking context manager, and an
@@ -44,8 +57,8 @@ noise draws from `random_state`) is taken at all. With
 `raise_exception_on_physics_error=False` (the suite's choice) the episode
 ends with reward 0 and discount 0, as in composer.
 
-A recompile replaces `env.physics`: never keep a reference to it across
-resets (composer's own rule).
+A recompile replaces `env.physics` (an update in place keeps it): never
+keep a reference to it across resets (composer's own rule).
 """
 
 from absl import logging
@@ -163,13 +176,23 @@ class Environment(composer.Environment):
   """composer.Environment with per-episode model changes, compiled on need,
   and a fast control step (see the module docstring)."""
 
-  def __init__(self, task, *args, fast_step=True, **kwargs):
+  def __init__(self, task, *args, fast_step=True, reshape_in_place=True,
+               **kwargs):
     """As composer.Environment; `fast_step=False` always steps through
-    composer's own loop (the reference the fast step is tested against)."""
+    composer's own loop, and `reshape_in_place=False` always recompiles a
+    changed model (the references the fast paths are tested against)."""
     self._fast_step = bool(fast_step)
+    self._reshape_in_place = bool(reshape_in_place)
+    self._try_in_place = False
     self._fast_physics = None
     self._checked_physics = None
     super().__init__(task, *args, **kwargs)
+
+  @property
+  def reshape_in_place(self):
+    """Whether a changed model is first updated in place (module
+    docstring)."""
+    return self._reshape_in_place
 
   @property
   def fast_step(self):
@@ -193,9 +216,31 @@ class Environment(composer.Environment):
       # The physics built in __init__ is from the same model unless the
       # task changed it: the first reset needs no second compile either.
       if self._task.mjcf_changed:
-        self._recompile_physics_and_update_observables()
+        self._try_in_place = self._reshape_in_place
+        try:
+          self._recompile_physics_and_update_observables()
+        finally:
+          self._try_in_place = False
       self._mjcf_never_compiled = False
     return super()._reset_attempt()
+
+  def _recompile_physics(self):
+    """composer's recompile, or, in `_reset_attempt` with a changed model,
+    the task's update in place when it succeeds (module docstring);
+    composer's `_recompile_physics_and_update_observables` then runs the
+    `after_compile` hooks and rebuilds the observation updater."""
+    update = getattr(self._task, 'update_model_in_place', None)
+    if not (self._try_in_place and update is not None
+            and update(self._physics)):
+      super()._recompile_physics()
+      return
+    physics = self._physics
+    # What a new Physics has: no rendering contexts (they are made from the
+    # model) and data reset and forwarded (`Physics._reload_from_data`).
+    with physics._contexts_lock:  # pylint: disable=protected-access
+      if physics._contexts:  # pylint: disable=protected-access
+        physics._free_rendering_contexts()  # pylint: disable=protected-access
+    physics.reset()
 
   # --- Fast stepping. ---
 

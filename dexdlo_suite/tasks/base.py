@@ -23,8 +23,8 @@ Domain randomization (paper Sec. "Experiment Setup"; the pieces are in
 count sets how widely the DLO and the placement vary and how much noise the
 observations and actions get. What changes the compiled model (the DLO's
 radius, length and mass) is set in `initialize_episode_mjcf`, and
-`mjcf_changed` tells the environment (`dexdlo_suite.environment`) to
-recompile; the rest (stiffness, friction, placement) is set at run time.
+`mjcf_changed` tells the environment (`dexdlo_suite.environment`) to update
+the compiled model in place (`update_model_in_place`) or recompile; the rest (stiffness, friction, placement) is set at run time.
 """
 
 import dataclasses
@@ -45,6 +45,7 @@ from dexdlo_suite import environment
 from dexdlo_suite import geometry
 from dexdlo_suite import props
 from dexdlo_suite import randomization
+from dexdlo_suite import reshape
 from dexdlo_suite import rewards
 from dexdlo_suite.hands import shadow_hand
 from dexdlo_suite.hands import shadow_hand_constants as hand_consts
@@ -365,9 +366,25 @@ class DLOGoalTask(composer.Task):
 
   # --- Compile-time bindings. ---
 
+  def update_model_in_place(self, physics):
+    """Brings `physics`' model to a fresh compile of the current MJCF after
+    the DLO's dimensions changed (`dexdlo_suite.reshape`); the environment
+    then runs `after_compile` again. Returns whether it did: False (nothing
+    changed) when `physics` is not the last one compiled or the DLO's
+    structure is not the compiled one, and a recompile is needed."""
+    reshaper = getattr(self, '_reshaper', None)
+    return (reshaper is not None and reshaper.model is physics.model.ptr
+            and reshaper.update())
+
   def after_compile(self, physics, random_state):
     del random_state
     self._compiled_dimensions = self._dlo_dimensions()
+    # A new compile: its pristine copy for `update_model_in_place` (kept
+    # after an update in place, which leaves the model pristine).
+    reshaper = getattr(self, '_reshaper', None)
+    if reshaper is None or reshaper.model is not physics.model.ptr:
+      self._reshaper = reshape.Reshaper(physics, self._dlo,
+                                        self.root_entity.mjcf_model)
     bind = physics.bind
     self._dlo_geom_ids = np.array(bind(self._dlo.capsules).element_id)
     self._dlo_joint_ids = np.array(bind(self._dlo.joints).element_id)

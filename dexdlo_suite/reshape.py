@@ -1,0 +1,290 @@
+"""Updates a compiled model in place when only an entity's dimensions changed.
+
+The DexDLO curriculum draws a new DLO length, radius and mass in some
+episodes; a full recompile of the scene (the hand's meshes included) costs
+55-75 ms. `Reshaper` brings the compiled `mjModel` to what a fresh compile
+of the current MJCF gives -- every array field, `opt`, `vis` and `stat`, bit
+for bit (`model_differences` is the test) -- in a few ms:
+
+1. The entity's MJCF alone (`entity.mjcf_model.to_xml_string()`, which
+   carries the scene's `<compiler>`, `<option>` and `<size>`) is compiled:
+   a small model whose bodies, joints, geoms and sites are the entity's, by
+   name, in the full model.
+2. A pristine copy of the full model, taken when it was compiled, receives
+   the fields that depend on the entity's shape and mass (`_COPIED`, and the
+   bodies' bounding volumes `bvh_aabb`), element by element.
+3. `mujoco.mj_setConst` recomputes what depends on qpos0 (subtree masses,
+   inverse weights, dof_M0, dof_length, tendon_length0, actuator_acc0,
+   cam/light poscom0, ...). In MuJoCo 4 it neither sets `stat` nor the
+   spring lengths of tendons without `springlength`: `_set_statistics` and
+   `_set_spring_lengths` do what the compiler does.
+4. The pristine copy is copied into the running model, which so also loses
+   every change made at run time (poses of fixed bodies, masses, ranges,
+   options), exactly as a recompile would.
+
+The structure (names, counts, bounding-volume sizes) must be the compiled
+one; `update` returns False when it is not, and the caller recompiles.
+"""
+
+import copy
+
+import mujoco
+import numpy as np
+
+# Per-element fields that a body's, joint's, geom's or site's shape, position
+# or mass decides: copied from the standalone compile.
+_COPIED = {
+    'body': ('body_pos', 'body_quat', 'body_ipos', 'body_iquat', 'body_mass',
+             'body_inertia', 'body_sameframe', 'body_simple'),
+    'joint': ('jnt_pos', 'jnt_axis'),
+    'geom': ('geom_size', 'geom_pos', 'geom_quat', 'geom_rbound', 'geom_aabb',
+             'geom_sameframe'),
+    'site': ('site_pos', 'site_quat', 'site_size', 'site_sameframe'),
+}
+_OBJECT_TYPES = {
+    'body': mujoco.mjtObj.mjOBJ_BODY,
+    'joint': mujoco.mjtObj.mjOBJ_JOINT,
+    'geom': mujoco.mjtObj.mjOBJ_GEOM,
+    'site': mujoco.mjtObj.mjOBJ_SITE,
+}
+_STRUCTS = ('opt', 'vis', 'stat')
+
+
+def array_fields(model):
+  """Names of the numpy-array attributes of an `mujoco.MjModel`."""
+  return tuple(name for name in dir(model) if not name.startswith('_')
+               and isinstance(getattr(model, name), np.ndarray))
+
+
+def _struct_items(struct, prefix):
+  """(dotted name, value) of every data attribute of an MjModel struct, its
+  nested structs (vis.global_, ...) flattened."""
+  for name in dir(struct):
+    if name.startswith('_'):
+      continue
+    value = getattr(struct, name)
+    if callable(value):
+      continue
+    if isinstance(value, (np.ndarray, int, float)):
+      yield f'{prefix}.{name}', value
+    else:
+      yield from _struct_items(value, f'{prefix}.{name}')
+
+
+def model_differences(a, b):
+  """Names of the fields in which two MjModels differ: array fields (shape,
+  dtype or value; NaNs equal), the scalar sizes and `opt`, `vis` and `stat`.
+  Empty when they are the same, bit for bit."""
+  differences = []
+  names_a, names_b = array_fields(a), array_fields(b)
+  if names_a != names_b:
+    return ['array fields']
+  for name in names_a:
+    x, y = getattr(a, name), getattr(b, name)
+    if (x.shape != y.shape or x.dtype != y.dtype
+        or x.tobytes() != y.tobytes()):
+      differences.append(name)
+  sizes = [name for name in dir(a) if name.startswith('n')
+           and isinstance(getattr(a, name), int)]
+  differences += [name for name in sizes if getattr(a, name) != getattr(b, name)]
+  for struct in _STRUCTS:
+    items_b = dict(_struct_items(getattr(b, struct), struct))
+    for name, x in _struct_items(getattr(a, struct), struct):
+      if np.asarray(x).tobytes() != np.asarray(items_b[name]).tobytes():
+        differences.append(name)
+  return differences
+
+
+def _copy_struct(destination, source):
+  for name in dir(source):
+    if name.startswith('_'):
+      continue
+    value = getattr(source, name)
+    if callable(value):
+      continue
+    if isinstance(value, np.ndarray):
+      getattr(destination, name)[...] = value
+    elif isinstance(value, (int, float)):
+      setattr(destination, name, value)
+    else:
+      _copy_struct(getattr(destination, name), value)
+
+
+def copy_model(destination, source):
+  """Copies every array field and `opt`, `vis`, `stat` of `source` into
+  `destination` (same structure), in place: views of `destination`'s arrays
+  stay valid."""
+  for name in array_fields(source):
+    np.copyto(getattr(destination, name), getattr(source, name))
+  for struct in _STRUCTS:
+    _copy_struct(getattr(destination, struct), getattr(source, struct))
+
+
+def _update_box(low, high, points, radius):
+  np.minimum(low, (points - radius[:, None]).min(axis=0, initial=np.inf),
+             out=low)
+  np.maximum(high, (points + radius[:, None]).max(axis=0, initial=-np.inf),
+             out=high)
+
+
+def _distances(a, b):
+  """mju_dist3 row by row: sqrt of the squares summed x, y, z in order."""
+  d = a - b
+  return np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2])
+
+
+def _sequential_sum(values):
+  """The sum in order, one addition at a time, as a C loop adds (np.sum
+  adds pairwise, Python's sum compensates)."""
+  return float(np.cumsum(values)[-1]) if len(values) else 0.0
+
+
+def _set_statistics(model, data):
+  """Sets `model.stat` as MuJoCo's compiler does (setStat), from `data`
+  computed at qpos0 (kinematics and the mass matrix)."""
+  stat = model.stat
+  low, high = np.full(3, 1e10), np.full(3, -1e10)
+  none = lambda n: np.zeros(n)
+  _update_box(low, high, data.xpos[1:], none(model.nbody - 1))
+  _update_box(low, high, data.xipos[1:], none(model.nbody - 1))
+  _update_box(low, high, data.xanchor, none(model.njnt))
+  _update_box(low, high, data.site_xpos, none(model.nsite))
+  rbound = np.array(model.geom_rbound)
+  plane = (rbound <= 0) & (model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE)
+  sizes = model.geom_size[:, :2]
+  finite = (sizes[:, 0] != 0) | (sizes[:, 1] != 0)
+  rbound[plane] = np.where(finite, sizes.max(axis=1) * 0.1, 1.0)[plane]
+  field = (rbound <= 0) & (model.geom_type == mujoco.mjtGeom.mjGEOM_HFIELD)
+  if field.any():
+    rbound[field] = model.hfield_size[model.geom_dataid[field]].max(
+        axis=1) * 0.1
+  rbound[rbound < 0] = 0.0
+  _update_box(low, high, data.geom_xpos, rbound)
+  stat.center[:] = (low + high) * 0.5
+  if high[0] > low[0]:
+    stat.extent = max(1e-5, max(high[0] - low[0],
+                                max(high[1] - low[1], high[2] - low[2])))
+  # Body sizes: largest com-joint distance of the body's and its children's
+  # joints, then geom rbound + com-geom distance.
+  body = np.zeros(model.nbody)
+  joint_body = model.jnt_bodyid
+  for bodies in (joint_body, model.body_parentid[joint_body]):
+    np.maximum.at(body, bodies,
+                  _distances(data.xipos[bodies], data.xanchor))
+  body[0] = 0.0
+  geoms = np.flatnonzero(model.geom_rbound > 0)
+  geom_body = model.geom_bodyid[geoms]
+  keep = geom_body > 0
+  geoms, geom_body = geoms[keep], geom_body[keep]
+  np.maximum.at(body, geom_body, model.geom_rbound[geoms] + _distances(
+      data.xipos[geom_body], data.geom_xpos[geoms]))
+  if model.nflex:
+    raise NotImplementedError('flexes are not handled')
+  if model.nbody > 1:
+    stat.meansize = _sequential_sum(
+        np.maximum(body[1:], 1e-5) / (model.nbody - 1))
+  stat.extent = max(stat.extent, 2 * stat.meansize)
+  if model.nbody > 1:
+    stat.meanmass = _sequential_sum(model.body_mass[1:]) / (model.nbody - 1)
+  if model.nv:
+    # The mass matrix's diagonal: the last element of each CSR row.
+    diagonal = data.M[model.M_rowadr + model.M_rownnz - 1]
+    stat.meaninertia = _sequential_sum(diagonal) / model.nv
+
+
+def _element_ids(physics, elements):
+  if not elements:
+    return np.zeros(0, int)
+  return np.array(physics.bind(elements).element_id, int).reshape(-1)
+
+
+class Reshaper:
+  """Brings one compiled model to a fresh compile of its MJCF after an
+  entity's dimensions changed (module docstring)."""
+
+  def __init__(self, physics, entity, root_model):
+    """Takes the pristine copy: call right after the compile.
+
+    Args:
+      physics: the `mjcf.Physics` just compiled from `root_model`.
+      entity: the composer entity whose dimensions may change.
+      root_model: the scene's root MJCF element (its tendons' spring lengths
+        are recomputed).
+    """
+    self.model = physics.model.ptr
+    self._pristine = copy.copy(self.model)
+    self._entity = entity
+    mjcf_model = entity.mjcf_model
+    self._elements = {kind: tuple(mjcf_model.find_all(kind))
+                      for kind in _COPIED}
+    self._ids = {kind: _element_ids(physics, elements)
+                 for kind, elements in self._elements.items()}
+    self._spring_tendons = _element_ids(physics, [
+        tendon for tendon in root_model.find_all('tendon')
+        if tendon.springlength is None])
+    self._data = None
+
+  def _standalone_ids(self, standalone):
+    """The standalone model's ids of the entity's elements by kind, or None
+    when its elements are not the compiled ones."""
+    ids = {}
+    for kind, elements in self._elements.items():
+      if tuple(self._entity.mjcf_model.find_all(kind)) != elements:
+        return None
+      names = [element.name for element in elements]
+      count = getattr(standalone, {'body': 'nbody', 'joint': 'njnt',
+                                   'geom': 'ngeom', 'site': 'nsite'}[kind])
+      if None in names or count != len(names) + (kind == 'body'):
+        return None
+      ids[kind] = np.array([mujoco.mj_name2id(standalone, _OBJECT_TYPES[kind],
+                                              name) for name in names], int)
+      if np.any(ids[kind] < 0):
+        return None
+    return ids
+
+  def update(self):
+    """Updates the model in place to a fresh compile of the current MJCF.
+
+    Returns:
+      True when done; False, with the model untouched, when the entity's
+      structure is not the compiled one (a recompile is needed).
+    """
+    mjcf_model = self._entity.mjcf_model
+    standalone = mujoco.MjModel.from_xml_string(mjcf_model.to_xml_string(),
+                                                mjcf_model.get_assets())
+    ids = self._standalone_ids(standalone)
+    if ids is None:
+      return False
+    model = self._pristine
+    bodies, standalone_bodies = self._ids['body'], ids['body']
+    if not np.array_equal(model.body_bvhnum[bodies],
+                          standalone.body_bvhnum[standalone_bodies]):
+      return False
+    for kind, fields in _COPIED.items():
+      for name in fields:
+        getattr(model, name)[self._ids[kind]] = getattr(
+            standalone, name)[ids[kind]]
+    for body, standalone_body in zip(bodies, standalone_bodies):
+      count = standalone.body_bvhnum[standalone_body]
+      start, standalone_start = (model.body_bvhadr[body],
+                                 standalone.body_bvhadr[standalone_body])
+      model.bvh_aabb[start:start + count] = standalone.bvh_aabb[
+          standalone_start:standalone_start + count]
+    if self._data is None:
+      self._data = mujoco.MjData(model)
+    data = self._data
+    mujoco.mj_setConst(model, data)
+    # What MuJoCo 4's compiler does after mj_setConst: the spring length of
+    # a tendon without `springlength` is its length at qpos_spring, and the
+    # statistics are those of qpos0.
+    data.qpos[:] = model.qpos_spring
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    mujoco.mj_tendon(model, data)
+    model.tendon_lengthspring[self._spring_tendons] = data.ten_length[
+        self._spring_tendons, None]
+    data.qpos[:] = model.qpos0
+    mujoco.mj_fwdPosition(model, data)
+    _set_statistics(model, data)
+    copy_model(self.model, model)
+    return True
