@@ -14,7 +14,9 @@ the actuators' control ranges; the task then applies its 0.4 rad limit):
 - `gym_steps_per_s`: the Gymnasium adapter with the 4-frame stack
   (`dexdlo_suite.gym_env.make_env`);
 - `reset_ms` and `reset_recompile_ms`: `env.reset()` without and with a model
-  recompile (`recompile_mjcf_every_episode=True`);
+  recompile (`recompile_mjcf_every_episode=True`); `reset_new_dlo_ms` and
+  `reset_new_dlo_recompile_ms`: with a new DLO every episode, the model
+  updated in place or recompiled (`reshape_in_place=False`);
 - `peak_rss_mb` (one environment in a fresh process, VmHWM) and
   `env_rss_mb` (that minus the same process right after its imports);
 - `vec_steps_per_s[n]` for `--n_envs` in SB3's SubprocVecEnv (median of
@@ -233,21 +235,29 @@ def measure_split(env, actions):
 
 
 def measure_resets(task_name, seed, count):
-  env = suite.load('dexdlo', task_name,
-                   environment_kwargs={'random_state': seed})
-  env.reset()
-  start = time.perf_counter()
-  for _ in range(count):
+  """Mean `env.reset()` time, ms: the model unchanged (`reset_ms`),
+  recompiled every episode (`reset_recompile_ms`), and with a new DLO every
+  episode (the curriculum at full ranges) updated in place
+  (`reset_new_dlo_ms`) or recompiled (`reset_new_dlo_recompile_ms`,
+  `reshape_in_place=False`)."""
+  kinds = {
+      'reset_ms': ({}, {}),
+      'reset_recompile_ms': ({}, {'recompile_mjcf_every_episode': True}),
+      'reset_new_dlo_ms': ({'initial_successes': 1000}, {}),
+      'reset_new_dlo_recompile_ms': ({'initial_successes': 1000},
+                                     {'reshape_in_place': False}),
+  }
+  result = {}
+  for key, (task_kwargs, environment_kwargs) in kinds.items():
+    env = suite.load('dexdlo', task_name, task_kwargs=task_kwargs,
+                     environment_kwargs=dict(environment_kwargs,
+                                             random_state=seed))
     env.reset()
-  plain = (time.perf_counter() - start) / count
-  env = suite.load('dexdlo', task_name, environment_kwargs={
-      'random_state': seed, 'recompile_mjcf_every_episode': True})
-  env.reset()
-  start = time.perf_counter()
-  for _ in range(count):
-    env.reset()
-  recompile = (time.perf_counter() - start) / count
-  return {'reset_ms': plain * 1e3, 'reset_recompile_ms': recompile * 1e3}
+    start = time.perf_counter()
+    for _ in range(count):
+      env.reset()
+    result[key] = (time.perf_counter() - start) / count * 1e3
+  return result
 
 
 # ru_maxrss survives execve on Linux (a child reports its parent's peak if
@@ -441,6 +451,8 @@ def format_table(results):
       ('gym steps/s', 'gym_steps_per_s', '{:.0f}'),
       ('reset ms', 'reset_ms', '{:.1f}'),
       ('recompile ms', 'reset_recompile_ms', '{:.0f}'),
+      ('new-DLO reset ms', 'reset_new_dlo_ms', '{:.1f}'),
+      ('new-DLO recompile ms', 'reset_new_dlo_recompile_ms', '{:.0f}'),
       ('env MB', 'env_rss_mb', '{:.0f}'),
       ('vec scaling', 'vec_scaling', '{:.2f}'),
   ]

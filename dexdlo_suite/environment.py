@@ -11,8 +11,10 @@ and recompiles only when the task's `mjcf_changed` says the model differs
 from the compiled one; with `recompile_mjcf_every_episode=True`, or a task
 without `mjcf_changed`, it behaves exactly as composer.Environment.
 
-Reshaping in place (`reshape_in_place=True`, the default): when the model
-changed, the task's `update_model_in_place(physics)` is asked first. It
+Reshaping in place (`reshape_in_place=True`, the default): after each
+compile the environment gives the task's `keep_compiled_model(physics)` the
+new physics (the task keeps a copy of the model); when the model changed,
+the task's `update_model_in_place(physics)` is asked first. It
 brings the compiled model to what a fresh compile of the current MJCF gives,
 bit for bit (`dexdlo_suite.reshape`), and returns True, or returns False when
 it cannot; only then is the MJCF recompiled. After an update in place the
@@ -233,6 +235,11 @@ class Environment(composer.Environment):
     if not (self._try_in_place and update is not None
             and update(self._physics)):
       super()._recompile_physics()
+      # (Unset during composer's __init__, which compiles first.)
+      every_episode = getattr(self, '_recompile_mjcf_every_episode', False)
+      keep = getattr(self._task, 'keep_compiled_model', None)
+      if self._reshape_in_place and not every_episode and keep is not None:
+        keep(self._physics)
       return
     physics = self._physics
     # What a new Physics has: no rendering contexts (they are made from the

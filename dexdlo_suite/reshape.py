@@ -10,20 +10,26 @@ for bit (`model_differences` is the test) -- in a few ms:
    carries the scene's `<compiler>`, `<option>` and `<size>`) is compiled:
    a small model whose bodies, joints, geoms and sites are the entity's, by
    name, in the full model.
-2. A pristine copy of the full model, taken when it was compiled, receives
-   the fields that depend on the entity's shape and mass (`_COPIED`, and the
-   bodies' bounding volumes `bvh_aabb`), element by element.
-3. `mujoco.mj_setConst` recomputes what depends on qpos0 (subtree masses,
-   inverse weights, dof_M0, dof_length, tendon_length0, actuator_acc0,
-   cam/light poscom0, ...). In MuJoCo 4 it neither sets `stat` nor the
-   spring lengths of tendons without `springlength`: `_set_statistics` and
-   `_set_spring_lengths` do what the compiler does.
-4. The pristine copy is copied into the running model, which so also loses
-   every change made at run time (poses of fixed bodies, masses, ranges,
-   options), exactly as a recompile would.
+2. A pristine copy of the full model, taken right after its compile
+   (`Reshaper.__init__`), receives the fields that depend on the entity's
+   shape and mass (`_COPIED`, and the bodies' bounding volumes `bvh_aabb`),
+   element by element, from the standalone model.
+3. `mujoco.mj_setConst` recomputes what depends on qpos0: body_subtreemass,
+   body_invweight0, body_margin, dof_invweight0, dof_M0, dof_length,
+   tendon_length0, tendon_invweight0, actuator_length0, actuator_acc0,
+   cam/light pos0, mat0/dir0 and poscom0. In MuJoCo 4.0 it does not set
+   `stat` (center, extent, meansize, meanmass, meaninertia) nor the spring
+   lengths of tendons without `springlength` (the length at qpos_spring):
+   `_set_statistics` and `Reshaper.update` do what the compiler does.
+4. The pristine copy is copied into the running model (`copy_model`), which
+   so also loses every change made at run time (poses of fixed bodies,
+   masses, ranges, options), as with a recompile.
 
-The structure (names, counts, bounding-volume sizes) must be the compiled
-one; `update` returns False when it is not, and the caller recompiles.
+The entity's elements must be the compiled ones (the same PyMJCF elements,
+named, and as many in the standalone model); `update` returns False, the
+model untouched, when they are not, and the caller recompiles. What changed
+in the MJCF outside the entity's shape and mass is not seen: the caller asks
+only when the dimensions changed.
 """
 
 import copy
@@ -73,8 +79,9 @@ def _struct_items(struct, prefix):
 
 def model_differences(a, b):
   """Names of the fields in which two MjModels differ: array fields (shape,
-  dtype or value; NaNs equal), the scalar sizes and `opt`, `vis` and `stat`.
-  Empty when they are the same, bit for bit."""
+  dtype or bytes: NaNs with the same bits are equal), the sizes, the
+  signature, the names and text buffers (bytes), and every field of `opt`,
+  `vis` and `stat`. Empty when the two are the same, bit for bit."""
   differences = []
   names_a, names_b = array_fields(a), array_fields(b)
   if names_a != names_b:
@@ -84,9 +91,9 @@ def model_differences(a, b):
     if (x.shape != y.shape or x.dtype != y.dtype
         or x.tobytes() != y.tobytes()):
       differences.append(name)
-  sizes = [name for name in dir(a) if name.startswith('n')
-           and isinstance(getattr(a, name), int)]
-  differences += [name for name in sizes if getattr(a, name) != getattr(b, name)]
+  plain = [name for name in dir(a) if not name.startswith('_')
+           and isinstance(getattr(a, name), (int, bytes))]
+  differences += [name for name in plain if getattr(a, name) != getattr(b, name)]
   for struct in _STRUCTS:
     items_b = dict(_struct_items(getattr(b, struct), struct))
     for name, x in _struct_items(getattr(a, struct), struct):
@@ -141,19 +148,21 @@ def _sequential_sum(values):
 
 def _set_statistics(model, data):
   """Sets `model.stat` as MuJoCo's compiler does (setStat), from `data`
-  computed at qpos0 (kinematics and the mass matrix)."""
+  computed at qpos0 (kinematics and the mass matrix).
+
+  tests/test_reshape.py checks it against the compiler on the scenes and on
+  a model with infinite and finite planes, a height field and every joint
+  type; flexes are not handled."""
   stat = model.stat
   low, high = np.full(3, 1e10), np.full(3, -1e10)
-  none = lambda n: np.zeros(n)
-  _update_box(low, high, data.xpos[1:], none(model.nbody - 1))
-  _update_box(low, high, data.xipos[1:], none(model.nbody - 1))
-  _update_box(low, high, data.xanchor, none(model.njnt))
-  _update_box(low, high, data.site_xpos, none(model.nsite))
+  for points in (data.xpos[1:], data.xipos[1:], data.xanchor, data.site_xpos):
+    _update_box(low, high, points, np.zeros(len(points)))
   rbound = np.array(model.geom_rbound)
   plane = (rbound <= 0) & (model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE)
   sizes = model.geom_size[:, :2]
   finite = (sizes[:, 0] != 0) | (sizes[:, 1] != 0)
-  rbound[plane] = np.where(finite, sizes.max(axis=1) * 0.1, 1.0)[plane]
+  # MuJoCo 4 gives an infinite plane 0.01 (measured; older versions 1).
+  rbound[plane] = np.where(finite, sizes.max(axis=1) * 0.1, 0.01)[plane]
   field = (rbound <= 0) & (model.geom_type == mujoco.mjtGeom.mjGEOM_HFIELD)
   if field.any():
     rbound[field] = model.hfield_size[model.geom_dataid[field]].max(
@@ -179,7 +188,7 @@ def _set_statistics(model, data):
   np.maximum.at(body, geom_body, model.geom_rbound[geoms] + _distances(
       data.xipos[geom_body], data.geom_xpos[geoms]))
   if model.nflex:
-    raise NotImplementedError('flexes are not handled')
+    raise ValueError('Model statistics with flexes are not implemented.')
   if model.nbody > 1:
     stat.meansize = _sequential_sum(
         np.maximum(body[1:], 1e-5) / (model.nbody - 1))
@@ -249,6 +258,8 @@ class Reshaper:
       True when done; False, with the model untouched, when the entity's
       structure is not the compiled one (a recompile is needed).
     """
+    if self.model.nflex:
+      return False
     mjcf_model = self._entity.mjcf_model
     standalone = mujoco.MjModel.from_xml_string(mjcf_model.to_xml_string(),
                                                 mjcf_model.get_assets())

@@ -366,12 +366,19 @@ class DLOGoalTask(composer.Task):
 
   # --- Compile-time bindings. ---
 
+  def keep_compiled_model(self, physics):
+    """Keeps a copy of the model just compiled (~6 ms), which
+    `update_model_in_place` needs; the environment calls it right after a
+    compile when it may update the model in place."""
+    self._reshaper = reshape.Reshaper(physics, self._dlo,
+                                      self.root_entity.mjcf_model)
+
   def update_model_in_place(self, physics):
     """Brings `physics`' model to a fresh compile of the current MJCF after
     the DLO's dimensions changed (`dexdlo_suite.reshape`); the environment
     then runs `after_compile` again. Returns whether it did: False (nothing
-    changed) when `physics` is not the last one compiled or the DLO's
-    structure is not the compiled one, and a recompile is needed."""
+    changed) when `physics` is not the one `keep_compiled_model` last saw or
+    the DLO's structure is not the compiled one: a recompile is needed."""
     reshaper = getattr(self, '_reshaper', None)
     return (reshaper is not None and reshaper.model is physics.model.ptr
             and reshaper.update())
@@ -379,12 +386,6 @@ class DLOGoalTask(composer.Task):
   def after_compile(self, physics, random_state):
     del random_state
     self._compiled_dimensions = self._dlo_dimensions()
-    # A new compile: its pristine copy for `update_model_in_place` (kept
-    # after an update in place, which leaves the model pristine).
-    reshaper = getattr(self, '_reshaper', None)
-    if reshaper is None or reshaper.model is not physics.model.ptr:
-      self._reshaper = reshape.Reshaper(physics, self._dlo,
-                                        self.root_entity.mjcf_model)
     bind = physics.bind
     self._dlo_geom_ids = np.array(bind(self._dlo.capsules).element_id)
     self._dlo_joint_ids = np.array(bind(self._dlo.joints).element_id)
