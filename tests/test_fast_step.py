@@ -5,7 +5,7 @@ Each test runs the same seeded episodes twice -- through the fast path and
 through composer's own loop (`fast_step=False`) -- and compares every
 observation, reward, discount, step type, the task's status and the physics
 state, with randomization and noise off and on (a curriculum at 1000
-successes redraws the DLO, so its resets recompile), through MuJoCo
+successes redraws the DLO, so its resets change the model), through MuJoCo
 warnings raised at each of the five substeps, and with a substep hook (the
 fast path must then step as composer does).
 """

@@ -238,8 +238,15 @@ def test_negative_initial_successes_raise():
 # --- The environment: model changes, placement, noise. ---
 
 
-def test_recompiles_only_when_the_model_changed():
-  env = _load(initial_successes=5)
+@pytest.mark.parametrize('reshape_in_place', [False, True])
+def test_recompiles_only_when_the_model_changed(reshape_in_place):
+  # With reshape_in_place a changed model is updated in the same physics
+  # (tests/test_reshape.py shows it is the recompiled model, bit for bit).
+  env = suite.load('dexdlo', 'grab_right', task_kwargs={'initial_successes': 5},
+                   environment_kwargs={'random_state': 0,
+                                       'reshape_in_place': reshape_in_place})
+  # After a model change: the same physics updated in place, or a new one.
+  changed = lambda physics, previous: (physics is previous) == reshape_in_place
   compiled = env._physics  # pylint: disable=protected-access
   for _ in range(3):
     env.reset()
@@ -249,7 +256,7 @@ def test_recompiles_only_when_the_model_changed():
   for _ in range(3):
     previous = env._physics  # pylint: disable=protected-access
     env.reset()
-    assert env._physics is not previous  # pylint: disable=protected-access
+    assert changed(env._physics, previous)  # pylint: disable=protected-access
     drawn, physics, dlo = env.task.dlo_parameters, env.physics, env.task.dlo
     radii.add(drawn.radius)
     capsules = physics.bind(dlo.capsules)
@@ -263,7 +270,7 @@ def test_recompiles_only_when_the_model_changed():
   env.task.curriculum_state = rnd.CurriculumState(0)
   previous = env._physics  # pylint: disable=protected-access
   env.reset()
-  assert env._physics is not previous  # pylint: disable=protected-access
+  assert changed(env._physics, previous)  # pylint: disable=protected-access
   assert env.task.dlo.radius == dlo_module.RADIUS
   settled = env._physics  # pylint: disable=protected-access
   env.reset()

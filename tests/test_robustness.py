@@ -153,7 +153,8 @@ def test_short_soak(task):
 def test_long_soak_every_episode_ends_and_memory_is_flat(task):
   ends, rss = _soak(task, episodes=30, max_steps=100000)
   assert ends == ['last'] * 30
-  # Every episode recompiles (initial_successes=100 randomizes the DLO):
+  # Every episode changes the model (initial_successes=100 randomizes the
+  # DLO; it is updated in place):
   # memory after the first 10 episodes must not keep growing.
   assert rss[-1] - rss[9] < 50 * 1024, rss  # KiB
 
