@@ -409,8 +409,12 @@ def measure_ppo(task_name, seed, env_steps_per_s):
 
 def benchmark_task(task_name):
   seed = _SEED.value
+  # A changed model is recompiled, never updated in place, so that each
+  # replay snapshot's model stays the one it was taken on (`_replay`); at the
+  # default 0 successes the model does not change anyway.
   env = suite.load('dexdlo', task_name,
-                   environment_kwargs={'random_state': seed})
+                   environment_kwargs={'random_state': seed,
+                                       'reshape_in_place': False})
   actions = random_actions(env.action_spec(), np.random.RandomState(seed),
                            _STEPS.value)
   result = {'task': task_name}

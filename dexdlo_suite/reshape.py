@@ -26,7 +26,8 @@ for bit (`model_differences` is the test) -- in a few ms:
    masses, ranges, options), as with a recompile.
 
 The entity's elements must be the compiled ones (the same PyMJCF elements,
-named, and as many in the standalone model); `update` returns False, the
+named, and as many in the standalone model, with the same bounding-volume
+counts and `body_simple` flags); `update` returns False, the
 model untouched, when they are not, and the caller recompiles. What changed
 in the MJCF outside the entity's shape and mass is not seen: the caller asks
 only when the dimensions changed.
@@ -41,7 +42,7 @@ import numpy as np
 # or mass decides: copied from the standalone compile.
 _COPIED = {
     'body': ('body_pos', 'body_quat', 'body_ipos', 'body_iquat', 'body_mass',
-             'body_inertia', 'body_sameframe', 'body_simple'),
+             'body_inertia', 'body_sameframe'),
     'joint': ('jnt_pos', 'jnt_axis'),
     'geom': ('geom_size', 'geom_pos', 'geom_quat', 'geom_rbound', 'geom_aabb',
              'geom_sameframe'),
@@ -268,9 +269,12 @@ class Reshaper:
       return False
     model = self._pristine
     bodies, standalone_bodies = self._ids['body'], ids['body']
-    if not np.array_equal(model.body_bvhnum[bodies],
-                          standalone.body_bvhnum[standalone_bodies]):
-      return False
+    # Bounding-volume counts, and whether a body is "simple" (which decides
+    # dof_simplenum too), are structure.
+    for name in ('body_bvhnum', 'body_simple'):
+      if not np.array_equal(getattr(model, name)[bodies],
+                            getattr(standalone, name)[standalone_bodies]):
+        return False
     for kind, fields in _COPIED.items():
       for name in fields:
         getattr(model, name)[self._ids[kind]] = getattr(
