@@ -14,10 +14,10 @@ without `mjcf_changed`, it behaves exactly as composer.Environment.
 Reshaping in place (`reshape_in_place=True`, the default): after each
 compile the environment gives the task's `keep_compiled_model(physics)` the
 new physics (the task keeps a copy of the model); when the model changed,
-the task's `update_model_in_place(physics)` is asked first. It
-brings the compiled model to what a fresh compile of the current MJCF gives,
-bit for bit (`dexdlo_suite.reshape`), and returns True, or returns False when
-it cannot; only then is the MJCF recompiled. After an update in place the
+the task's `update_model_in_place(physics)` is asked first. It brings the
+compiled model to what a fresh compile of the current MJCF gives, bit for
+bit (`dexdlo_suite.reshape`), and returns True, or returns False when it
+cannot; only then is the MJCF recompiled. After an update in place the
 environment does what composer does after a compile, on the same `Physics`:
 its data is reset as a new one starts (`physics.reset()`), its rendering
 contexts (which keep `stat.extent`-dependent values) are freed, the

@@ -27,7 +27,8 @@ for bit (`model_differences` is the test) -- in a few ms:
 
 The entity's elements must be the compiled ones (the same PyMJCF elements,
 named, and as many in the standalone model, with the same bounding-volume
-counts and `body_simple` flags); `update` returns False, the
+counts and `body_simple` flags), and the scene without flexes or a default
+tendon `springlength`; `update` returns False, the
 model untouched, when they are not, and the caller recompiles. What changed
 in the MJCF outside the entity's shape and mass is not seen: the caller asks
 only when the dimensions changed.
@@ -94,7 +95,8 @@ def model_differences(a, b):
       differences.append(name)
   plain = [name for name in dir(a) if not name.startswith('_')
            and isinstance(getattr(a, name), (int, bytes))]
-  differences += [name for name in plain if getattr(a, name) != getattr(b, name)]
+  differences += [name for name in plain
+                  if getattr(a, name) != getattr(b, name)]
   for struct in _STRUCTS:
     items_b = dict(_struct_items(getattr(b, struct), struct))
     for name, x in _struct_items(getattr(a, struct), struct):
@@ -202,6 +204,13 @@ def _set_statistics(model, data):
     stat.meaninertia = _sequential_sum(diagonal) / model.nv
 
 
+def _sets_springlength(default):
+  """Whether an MJCF default class or one of its children sets a tendon
+  `springlength` (which `Reshaper` does not resolve)."""
+  return (default.tendon.springlength is not None
+          or any(_sets_springlength(child) for child in default.default))
+
+
 def _element_ids(physics, elements):
   if not elements:
     return np.zeros(0, int)
@@ -232,6 +241,8 @@ class Reshaper:
     self._spring_tendons = _element_ids(physics, [
         tendon for tendon in root_model.find_all('tendon')
         if tendon.springlength is None])
+    self._supported = not (self.model.nflex
+                           or _sets_springlength(root_model.default))
     self._data = None
 
   def _standalone_ids(self, standalone):
@@ -259,7 +270,7 @@ class Reshaper:
       True when done; False, with the model untouched, when the entity's
       structure is not the compiled one (a recompile is needed).
     """
-    if self.model.nflex:
+    if not self._supported:  # Flexes, or spring lengths from defaults.
       return False
     mjcf_model = self._entity.mjcf_model
     standalone = mujoco.MjModel.from_xml_string(mjcf_model.to_xml_string(),

@@ -174,6 +174,15 @@ def test_a_changed_structure_falls_back_to_a_recompile():
   assert not task.update_model_in_place(other)
 
 
+def test_a_default_spring_length_is_refused():
+  env = suite.load('dexdlo', 'pull', environment_kwargs={'random_state': 0})
+  root = env.task.root_entity.mjcf_model
+  root.default.add('default', dclass='springy').tendon.springlength = [0.5]
+  env.task.keep_compiled_model(env.physics)
+  env.task.dlo.set_dimensions(1.4, 0.019, 0.26)
+  assert not env.task.update_model_in_place(env.physics)
+
+
 def test_recompiling_every_episode_always_recompiles():
   env = suite.load('dexdlo', 'grab_left',
                    environment_kwargs={'random_state': 0,

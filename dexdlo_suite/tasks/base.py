@@ -24,7 +24,8 @@ count sets how widely the DLO and the placement vary and how much noise the
 observations and actions get. What changes the compiled model (the DLO's
 radius, length and mass) is set in `initialize_episode_mjcf`, and
 `mjcf_changed` tells the environment (`dexdlo_suite.environment`) to update
-the compiled model in place (`update_model_in_place`) or recompile; the rest (stiffness, friction, placement) is set at run time.
+the compiled model in place (`update_model_in_place`) or recompile; the rest
+(stiffness, friction, placement) is set at run time.
 """
 
 import dataclasses
@@ -218,6 +219,7 @@ class DLOGoalTask(composer.Task):
     self._task_observables = self._build_task_observables()
     self._goal = np.zeros(3)
     self._step_state = None
+    self._reshaper = None  # See `keep_compiled_model`.
 
   # --- What a concrete task may add or override. ---
 
@@ -379,7 +381,7 @@ class DLOGoalTask(composer.Task):
     then runs `after_compile` again. Returns whether it did: False (nothing
     changed) when `physics` is not the one `keep_compiled_model` last saw or
     the DLO's structure is not the compiled one: a recompile is needed."""
-    reshaper = getattr(self, '_reshaper', None)
+    reshaper = self._reshaper
     return (reshaper is not None and reshaper.model is physics.model.ptr
             and reshaper.update())
 
