@@ -23,8 +23,9 @@ Domain randomization (paper Sec. "Experiment Setup"; the pieces are in
 count sets how widely the DLO and the placement vary and how much noise the
 observations and actions get. What changes the compiled model (the DLO's
 radius, length and mass) is set in `initialize_episode_mjcf`, and
-`mjcf_changed` tells the environment (`dexdlo_suite.environment`) to
-recompile; the rest (stiffness, friction, placement) is set at run time.
+`mjcf_changed` tells the environment (`dexdlo_suite.environment`) to update
+the compiled model in place (`update_model_in_place`) or recompile; the rest
+(stiffness, friction, placement) is set at run time.
 """
 
 import dataclasses
@@ -45,6 +46,7 @@ from dexdlo_suite import environment
 from dexdlo_suite import geometry
 from dexdlo_suite import props
 from dexdlo_suite import randomization
+from dexdlo_suite import reshape
 from dexdlo_suite import rewards
 from dexdlo_suite.hands import shadow_hand
 from dexdlo_suite.hands import shadow_hand_constants as hand_consts
@@ -217,6 +219,7 @@ class DLOGoalTask(composer.Task):
     self._task_observables = self._build_task_observables()
     self._goal = np.zeros(3)
     self._step_state = None
+    self._reshaper = None  # See `keep_compiled_model`.
 
   # --- What a concrete task may add or override. ---
 
@@ -364,6 +367,23 @@ class DLOGoalTask(composer.Task):
     return (self._dlo.length, self._dlo.radius, self._dlo.mass)
 
   # --- Compile-time bindings. ---
+
+  def keep_compiled_model(self, physics):
+    """Keeps a copy of the model just compiled (~6 ms), which
+    `update_model_in_place` needs; the environment calls it right after a
+    compile when it may update the model in place."""
+    self._reshaper = reshape.Reshaper(physics, self._dlo,
+                                      self.root_entity.mjcf_model)
+
+  def update_model_in_place(self, physics):
+    """Brings `physics`' model to a fresh compile of the current MJCF after
+    the DLO's dimensions changed (`dexdlo_suite.reshape`); the environment
+    then runs `after_compile` again. Returns whether it did: False (nothing
+    changed) when `physics` is not the one `keep_compiled_model` last saw or
+    the DLO's structure is not the compiled one: a recompile is needed."""
+    reshaper = self._reshaper
+    return (reshaper is not None and reshaper.model is physics.model.ptr
+            and reshaper.update())
 
   def after_compile(self, physics, random_state):
     del random_state
