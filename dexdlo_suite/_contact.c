@@ -1,4 +1,6 @@
-/* The contact-state test of dexdlo_suite.geometry, compiled.
+/* The per-step geometry of the DexDLO tasks, compiled: the contact-state
+   test of dexdlo_suite.geometry (`contact_states`) and the task's per-step
+   measurement (`measure`, below).
 
    contact_states(rows, height, points) -> (controlled, disabled)
 
@@ -199,15 +201,141 @@ done:
   return result;
 }
 
+/* Whether a > b as NumPy's maximum sees it: a NaN wins. */
+static double numpy_max(double a, double b) {
+  return (isnan(a) || a >= b) ? a : b;
+}
+
+static double numpy_min(double a, double b) {
+  return (isnan(a) || a <= b) ? a : b;
+}
+
+/* sqrt of the squares of a - b summed x, y, z in order: NumPy's
+   sqrt(add.reduce(d * d, axis=-1)) over a last axis of 3, bit for bit. */
+static double distance(const double *a, const double *b) {
+  const double x = a[0] - b[0], y = a[1] - b[1], z = a[2] - b[2];
+  return sqrt((x * x + y * y) + z * z);
+}
+
+/* measure(site_xpos, site_ids, sites, layout, observed, rows, height, out)
+     -> (controlled, disabled, highest, nearest)
+
+   What DLOGoalTask._measure computes with NumPy where this is not built
+   (tasks/base.py), the same numbers:
+   - sites[i] = site_xpos[site_ids[i]]: the n keypoints, the f fingertips,
+     the palm, then the rest (layout = (n, f));
+   - the contact states of those sites (`rows`, `height`: contact_states');
+   - out[0:3k] = palm - keypoint, for the k observed keypoints (`observed`,
+     rows of sites); out[3k:4k] their distances to the palm; out[4k:4k+kf]
+     the fingertip-keypoint distances, keypoint-major;
+   - highest: the keypoints' largest z; nearest: their smallest distance to
+     the palm (NaN propagating, as NumPy's reductions). */
+static PyObject *measure(PyObject *self, PyObject *const *args,
+                         Py_ssize_t nargs) {
+  (void)self;
+  if (nargs != 8) {
+    PyErr_SetString(PyExc_TypeError,
+                    "measure(site_xpos, site_ids, sites, layout, observed, "
+                    "rows, height, out) takes 8 arguments");
+    return NULL;
+  }
+  Py_buffer views[6];
+  static const char *const names[6] = {"site_xpos", "site_ids", "sites",
+                                       "layout", "observed", "out"};
+  static const char *const formats[6] = {"d", "lq", "d", "lq", "lq", "d"};
+  static const int dims[6] = {2, 1, 2, 1, 1, 1};
+  PyObject *objects[6] = {args[0], args[1], args[2], args[3], args[4],
+                          args[7]};
+  int got = 0;
+  PyObject *result = NULL, *states = NULL;
+  for (; got < 6; ++got) {
+    if (get_buffer(objects[got], &views[got], names[got], formats[got],
+                   dims[got]))
+      goto done;
+  }
+  if (views[2].readonly || views[5].readonly) {
+    PyErr_SetString(PyExc_ValueError, "sites and out must be writable");
+    goto done;
+  }
+  const double *xpos = (const double *)views[0].buf;
+  const int64_t *ids = (const int64_t *)views[1].buf;
+  double *sites = (double *)views[2].buf;
+  const int64_t *layout = (const int64_t *)views[3].buf;
+  const int64_t *observed = (const int64_t *)views[4].buf;
+  double *out = (double *)views[5].buf;
+  const Py_ssize_t nsite = views[0].shape[0], count = views[1].shape[0];
+  const Py_ssize_t k = views[4].shape[0];
+  if (views[0].shape[1] != 3 || views[2].shape[1] != 3 ||
+      views[2].shape[0] != count || views[3].shape[0] != 2) {
+    PyErr_SetString(PyExc_ValueError,
+                    "need site_xpos (nsite, 3), sites (len(site_ids), 3) "
+                    "and layout (n, f)");
+    goto done;
+  }
+  const int64_t n = layout[0], f = layout[1];
+  if (n < 1 || f < 0 || n + f + 1 > count ||
+      views[5].shape[0] != 4 * k + k * f) {
+    PyErr_SetString(PyExc_ValueError,
+                    "layout (n, f) must leave room for the palm in sites, "
+                    "and out must hold 4k + kf values");
+    goto done;
+  }
+  for (Py_ssize_t i = 0; i < count; ++i) {
+    if (ids[i] < 0 || ids[i] >= nsite) {
+      PyErr_Format(PyExc_IndexError, "site id %lld outside the %zd sites",
+                   (long long)ids[i], nsite);
+      goto done;
+    }
+    const double *from = xpos + 3 * ids[i];
+    sites[3 * i] = from[0];
+    sites[3 * i + 1] = from[1];
+    sites[3 * i + 2] = from[2];
+  }
+  for (Py_ssize_t j = 0; j < k; ++j) {
+    if (observed[j] < 0 || observed[j] >= n) {
+      PyErr_Format(PyExc_IndexError, "observed keypoint %lld outside the "
+                   "%lld keypoints", (long long)observed[j], (long long)n);
+      goto done;
+    }
+  }
+  {
+    PyObject *contact_args[3] = {args[5], args[6], args[2]};
+    states = contact_states(NULL, contact_args, 3);
+    if (states == NULL) goto done;
+  }
+  const double *palm = sites + 3 * (n + f);
+  for (Py_ssize_t j = 0; j < k; ++j) {
+    const double *keypoint = sites + 3 * observed[j];
+    for (int c = 0; c < 3; ++c) out[3 * j + c] = palm[c] - keypoint[c];
+    out[3 * k + j] = distance(palm, keypoint);
+    for (int64_t t = 0; t < f; ++t)
+      out[4 * k + j * f + t] = distance(sites + 3 * (n + t), keypoint);
+  }
+  double highest = sites[2], nearest = distance(palm, sites);
+  for (int64_t i = 1; i < n; ++i) {
+    highest = numpy_max(highest, sites[3 * i + 2]);
+    nearest = numpy_min(nearest, distance(palm, sites + 3 * i));
+  }
+  result = Py_BuildValue("OOdd", PyTuple_GET_ITEM(states, 0),
+                         PyTuple_GET_ITEM(states, 1), highest, nearest);
+done:
+  Py_XDECREF(states);
+  for (int i = 0; i < got; ++i) PyBuffer_Release(&views[i]);
+  return result;
+}
+
 static PyMethodDef kMethods[] = {
     {"contact_states", (PyCFunction)(void (*)(void))contact_states,
      METH_FASTCALL,
      "contact_states(rows, height, points) -> (controlled, disabled)"},
+    {"measure", (PyCFunction)(void (*)(void))measure, METH_FASTCALL,
+     "measure(site_xpos, site_ids, sites, layout, observed, rows, height, "
+     "out) -> (controlled, disabled, highest, nearest)"},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef kModule = {
     PyModuleDef_HEAD_INIT, "_contact",
-    "The contact-state test of dexdlo_suite.geometry, compiled.", -1,
+    "The per-step geometry of the DexDLO tasks, compiled.", -1,
     kMethods, NULL, NULL, NULL, NULL};
 
 PyMODINIT_FUNC PyInit__contact(void) { return PyModule_Create(&kModule); }

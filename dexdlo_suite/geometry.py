@@ -229,6 +229,15 @@ COMPILED = _contact is not None and _CHOICE != 'numpy'
 _FALLBACK_LOGGED = False
 
 
+def compiled_measure():
+  """The compiled per-step measurement of the tasks (`measure` in
+  `_contact.c`: the site gather, the contact states and the hand-keypoint
+  distances in one call), or None where the compiled code is not picked
+  (`COMPILED`). `DLOGoalTask._measure` computes the same numbers with NumPy
+  otherwise."""
+  return _contact.measure if COMPILED else None
+
+
 def contact_state_test(keypoint_rows, surface_rows,
                        height=DISABLED_SURFACE_HEIGHT, compiled=None):
   """`contact_states` for points that sit in fixed rows of one array.

@@ -145,3 +145,47 @@ def test_the_environment_variable_picks_the_test(value, compiled):
   else:
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == str(compiled)
+
+
+def test_the_compiled_measurement_computes_the_plain_formulas():
+  measure = geometry.compiled_measure()
+  assert measure is not None
+  rng = np.random.default_rng(4)
+  n, f = 25, 5
+  nsite = 60
+  ids = rng.permutation(nsite)[:n + f + 1 + 10].astype(np.int64)
+  layout = np.array([n, f], np.int64)
+  rows = np.concatenate([np.arange(n), np.arange(n + f + 1, n + f + 11)])
+  for observed in (np.arange(n), np.array([0, 3, 6, 9, 12, 15, 18, 21, 24])):
+    k = len(observed)
+    for _ in range(200):
+      site_xpos = rng.normal(scale=0.2, size=(nsite, 3))
+      sites = np.empty((len(ids), 3))
+      out = np.empty(4 * k + k * f)
+      controlled, disabled, highest, nearest = measure(
+          site_xpos, ids, sites, layout, observed, rows,
+          geometry.DISABLED_SURFACE_HEIGHT, out)
+      np.testing.assert_array_equal(sites, site_xpos[ids])
+      keypoints, tips, palm = sites[:n], sites[n:n + f], sites[n + f]
+      assert (controlled, disabled) == geometry.contact_states(
+          keypoints, sites[n + f + 1:])
+      kp = keypoints[observed]
+      np.testing.assert_array_equal(out[:3 * k], (palm - kp).ravel())
+      np.testing.assert_array_equal(out[3 * k:4 * k],
+                                    np.linalg.norm(palm - kp, axis=-1))
+      np.testing.assert_array_equal(
+          out[4 * k:], np.linalg.norm(tips[None] - kp[:, None],
+                                      axis=-1).ravel())
+      assert highest == keypoints[:, 2].max()
+      assert nearest == np.linalg.norm(keypoints - palm, axis=-1).min()
+  # NaN propagates as in NumPy's reductions.
+  site_xpos[ids[7], 2] = np.nan
+  _, _, highest, nearest = measure(site_xpos, ids, sites, layout, observed,
+                                   rows, 0.15, out)
+  assert np.isnan(highest) and np.isnan(nearest)
+  with pytest.raises(IndexError, match='site id'):
+    measure(site_xpos[:10], ids, sites, layout, observed, rows, 0.15, out)
+  with pytest.raises(ValueError, match='4k \\+ kf'):
+    measure(site_xpos, ids, sites, layout, observed, rows, 0.15, out[:-1])
+  with pytest.raises(IndexError, match='observed keypoint'):
+    measure(site_xpos, ids, sites, layout, observed + 1, rows, 0.15, out)

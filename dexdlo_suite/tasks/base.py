@@ -424,8 +424,19 @@ class DLOGoalTask(composer.Task):
         [self._keypoint_ids, self._fingertip_ids, [self._palm_id],
          self._surface_point_ids])
     self._num_keypoints, self._num_fingertips = n, f
-    self._contact_states = geometry.contact_state_test(
-        np.arange(n), np.arange(n + f + 1, n + f + 11))
+    contact_rows = (np.arange(n), np.arange(n + f + 1, n + f + 11))
+    self._contact_states = geometry.contact_state_test(*contact_rows)
+    # The compiled measurement (geometry.compiled_measure), and its fixed
+    # arguments.
+    self._compiled_measure = geometry.compiled_measure()
+    self._measure_arguments = (
+        np.asarray(self._measured_site_ids, np.int64),
+        np.array([n, f], np.int64),
+        np.asarray(self._observed_keypoints, np.int64),
+        np.concatenate(contact_rows).astype(np.int64),
+        geometry.DISABLED_SURFACE_HEIGHT)
+    k = len(self._observed_keypoints)
+    self._measure_out_size = 4 * k + k * f
     self._ctrl_low = self._ctrl_range[:, 0].copy()
     self._ctrl_high = self._ctrl_range[:, 1].copy()
     ngeom = physics.model.ngeom
@@ -735,13 +746,27 @@ class DLOGoalTask(composer.Task):
     is elementwise, or reduces the same axes of arrays of the same layout,
     as in the plain formulas, so the values are the same, bit for bit."""
     views = self._data_views(physics)
-    # `take` gathers what fancy indexing does, with less dispatch (2-3 us
-    # less each, right after the physics).
-    sites = views.site_xpos.take(self._measured_site_ids, axis=0)
-    flat = sites.ravel()
     n, f = self._num_keypoints, self._num_fingertips
+    if self._compiled_measure is not None:
+      # The gather, the contact states and the distances below in one call
+      # (the same numbers; tests/test_fast_step.py compares the episodes).
+      ids, layout, observed_rows, rows, height = self._measure_arguments
+      sites = np.empty((len(ids), 3))
+      out = np.empty(self._measure_out_size)
+      (controlled, disabled, self._highest_keypoint,
+       self._nearest_palm_distance) = self._compiled_measure(
+           views.site_xpos, ids, sites, layout, observed_rows, rows, height,
+           out)
+      k = len(observed_rows)
+      palm_vectors, palm_distances = out[:3 * k], out[3 * k:4 * k]
+      fingertip_distances = out[4 * k:]
+    else:
+      # `take` gathers what fancy indexing does, with less dispatch (2-3 us
+      # less each, right after the physics).
+      sites = views.site_xpos.take(self._measured_site_ids, axis=0)
+      controlled, disabled = self._contact_states(sites)
+    flat = sites.ravel()
     keypoints = sites[:n]
-    controlled, disabled = self._contact_states(sites)
     controlled_keypoint = keypoints[self._config.controlled_keypoint]
     state = StepState(
         hand_qpos=views.qpos.take(self._hand_qpos_ids),
@@ -753,22 +778,26 @@ class DLOGoalTask(composer.Task):
         controlled=controlled,
         disabled=disabled)
     observed = keypoints[self._observed_slice]
-    # The fingertips and the palm minus each observed keypoint, (f + 1, k,
-    # 3): [f] holds the keypoint-to-palm vectors, [:f] the negated
-    # keypoint-to-fingertip ones (the same squares). sqrt of the sum of
-    # squares over the last axis is what np.linalg.norm(x, axis=-1)
-    # computes, bit for bit, without its per-call overhead.
-    to_hand = sites[n:n + f + 1, None] - observed
-    distances = np.sqrt(np.add.reduce(to_hand * to_hand, axis=-1))
-    # np.maximum.reduce is what ndarray.max calls (and so on), without the
-    # Python wrapper.
-    self._highest_keypoint = np.maximum.reduce(keypoints[:, 2])
-    if self._observes_every_keypoint:
-      self._nearest_palm_distance = np.minimum.reduce(distances[f])
-    else:
-      to_palm = keypoints - state.palm
-      self._nearest_palm_distance = np.minimum.reduce(np.sqrt(
-          np.add.reduce(to_palm * to_palm, axis=-1)))
+    if self._compiled_measure is None:
+      # The fingertips and the palm minus each observed keypoint, (f + 1,
+      # k, 3): [f] holds the keypoint-to-palm vectors, [:f] the negated
+      # keypoint-to-fingertip ones (the same squares). sqrt of the sum of
+      # squares over the last axis is what np.linalg.norm(x, axis=-1)
+      # computes, bit for bit, without its per-call overhead.
+      to_hand = sites[n:n + f + 1, None] - observed
+      distances = np.sqrt(np.add.reduce(to_hand * to_hand, axis=-1))
+      palm_vectors = to_hand[f].ravel()
+      palm_distances = distances[f]
+      fingertip_distances = distances[:f].T.ravel()
+      # np.maximum.reduce is what ndarray.max calls (and so on), without
+      # the Python wrapper.
+      self._highest_keypoint = np.maximum.reduce(keypoints[:, 2])
+      if self._observes_every_keypoint:
+        self._nearest_palm_distance = np.minimum.reduce(palm_distances)
+      else:
+        to_palm = keypoints - state.palm
+        self._nearest_palm_distance = np.minimum.reduce(np.sqrt(
+            np.add.reduce(to_palm * to_palm, axis=-1)))
     self._observation_values = {
         'hand_joint_positions': state.hand_qpos,
         'hand_joint_velocities': state.hand_qvel,
@@ -776,9 +805,9 @@ class DLOGoalTask(composer.Task):
                                    else observed.ravel()),
         'fingertip_positions': flat[3 * n:3 * (n + f)],
         'palm_position': state.palm,
-        'dlo_to_palm_vectors': to_hand[f].ravel(),
-        'dlo_to_palm_distances': distances[f],
-        'dlo_to_fingertip_distances': distances[:f].T.ravel(),
+        'dlo_to_palm_vectors': palm_vectors,
+        'dlo_to_palm_distances': palm_distances,
+        'dlo_to_fingertip_distances': fingertip_distances,
         'keypoint_to_goal_distance': np.array([state.distance]),
         'keypoint_to_goal_vector': self._goal - controlled_keypoint,
     }
