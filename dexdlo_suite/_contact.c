@@ -98,6 +98,20 @@ static int segment_crosses(const double d[3], const double od[3],
   return u >= 0 && v >= 0 && s >= 0 && u + v <= 1 && s <= 1;
 }
 
+/* 0 when every index is in [0, limit), else -1 with an IndexError naming
+   `what` and the `limit` `of`. */
+static int check_indices(const int64_t *indices, Py_ssize_t count,
+                         Py_ssize_t limit, const char *what, const char *of) {
+  for (Py_ssize_t i = 0; i < count; ++i) {
+    if (indices[i] < 0 || indices[i] >= limit) {
+      PyErr_Format(PyExc_IndexError, "%s %lld outside the %zd %s", what,
+                   (long long)indices[i], limit, of);
+      return -1;
+    }
+  }
+  return 0;
+}
+
 /* A C-contiguous ndim-D buffer of 8-byte items of one of `formats`. */
 static int get_buffer(PyObject *object, Py_buffer *view, const char *name,
                       const char *formats, int ndim) {
@@ -148,13 +162,7 @@ static PyObject *contact_states(PyObject *self, PyObject *const *args,
                  points_view.shape[1], num_rows);
     goto done;
   }
-  for (Py_ssize_t i = 0; i < num_rows; ++i) {
-    if (rows[i] < 0 || rows[i] >= num_points) {
-      PyErr_Format(PyExc_IndexError, "row %lld outside the %zd points",
-                   (long long)rows[i], num_points);
-      goto done;
-    }
-  }
+  if (check_indices(rows, num_rows, num_points, "row", "points")) goto done;
   double corners[NUM_CORNERS][3];
   for (int c = 0; c < NUM_SURFACE; ++c) {
     const double *p = points + 3 * rows[n + c];
@@ -280,23 +288,14 @@ static PyObject *measure(PyObject *self, PyObject *const *args,
                     "and out must hold 4k + kf values");
     goto done;
   }
+  if (check_indices(ids, count, nsite, "site id", "sites") ||
+      check_indices(observed, k, n, "observed keypoint", "keypoints"))
+    goto done;
   for (Py_ssize_t i = 0; i < count; ++i) {
-    if (ids[i] < 0 || ids[i] >= nsite) {
-      PyErr_Format(PyExc_IndexError, "site id %lld outside the %zd sites",
-                   (long long)ids[i], nsite);
-      goto done;
-    }
     const double *from = xpos + 3 * ids[i];
     sites[3 * i] = from[0];
     sites[3 * i + 1] = from[1];
     sites[3 * i + 2] = from[2];
-  }
-  for (Py_ssize_t j = 0; j < k; ++j) {
-    if (observed[j] < 0 || observed[j] >= n) {
-      PyErr_Format(PyExc_IndexError, "observed keypoint %lld outside the "
-                   "%lld keypoints", (long long)observed[j], (long long)n);
-      goto done;
-    }
   }
   {
     PyObject *contact_args[3] = {args[5], args[6], args[2]};
