@@ -10,7 +10,7 @@ the actuators' control ranges; the task then applies its 0.4 rad limit):
   environment visited (qpos, qvel, act, ctrl, warm start), interleaved block
   by block with the environment run so that both see the same machine load;
 - `overhead`: (env time - physics time) / physics time, everything that is not
-  physics (composer, observables, reward, contact-state tests);
+  physics (composer, observables, reward, contact-state tests, distances);
 - `gym_steps_per_s`: the Gymnasium adapter with the 4-frame stack
   (`dexdlo_suite.gym_env.make_env`);
 - `reset_ms` and `reset_recompile_ms`: `env.reset()` without and with a model
@@ -23,8 +23,9 @@ the actuators' control ranges; the task then applies its 0.4 rad limit):
   pinned one per core as `agents.train` runs them (`--pin_workers`; median of
   `--vec_rounds` blocks, the sizes interleaved), and the scaling: the median
   over rounds of the largest size's throughput over one environment's;
-- `split`: the share of a step spent in physics, observables, contact-state
-  tests, reward and termination, action handling and the rest of composer
+- `split`: the share of a step spent in physics, observables, `measure` (the
+  task's `_measure`: the site gather, the contact-state tests and the
+  distances), reward and termination, action handling and the rest of composer
   (manual timers, in a separate run; `--profile` also prints cProfile's top
   functions).
 
@@ -215,7 +216,7 @@ def measure_split(env, actions):
         timed(env._observation_updater, name, 'observables')
     # pylint: enable=protected-access
 
-  timed(task, '_measure', 'state_tests')
+  timed(task, '_measure', 'measure')
   timed(task, 'after_step', 'after_step')
   timed(task, 'before_step', 'action')
   install()
@@ -231,7 +232,7 @@ def measure_split(env, actions):
   for obj, name in patched:
     delattr(obj, name)  # back to the class attribute
   totals['reward_and_termination'] = (totals.pop('after_step')
-                                      - totals['state_tests'])
+                                      - totals['measure'])
   totals['composer_other'] = total - sum(totals.values())
   per_step = {k: v / len(actions) * 1e6 for k, v in totals.items()}
   return {'us_per_step': per_step,

@@ -40,7 +40,7 @@ def test_measure_steps_and_split_report_positive_rates():
   assert result['env_steps_per_s'] > 0 and result['physics_steps_per_s'] > 0
   assert np.isfinite(result['overhead'])
   split = benchmark.measure_split(env, actions)
-  assert set(split['share']) >= {'physics', 'observables', 'state_tests',
+  assert set(split['share']) >= {'physics', 'observables', 'measure',
                                  'reward_and_termination', 'action'}
   assert split['share']['physics'] > 0.3  # physics is most of a step
   table = benchmark.format_table([dict(
