@@ -65,8 +65,9 @@ def array_fields(model):
 
 
 def _struct_items(struct, prefix):
-  """(dotted name, value) of every data attribute of an MjModel struct, its
-  nested structs (vis.global_, ...) flattened."""
+  """(dotted name, owner, attribute name, value) of every data attribute of
+  an MjModel struct, its nested structs (vis.global_, ...) flattened, in a
+  fixed order."""
   for name in dir(struct):
     if name.startswith('_'):
       continue
@@ -74,7 +75,7 @@ def _struct_items(struct, prefix):
     if callable(value):
       continue
     if isinstance(value, (np.ndarray, int, float)):
-      yield f'{prefix}.{name}', value
+      yield f'{prefix}.{name}', struct, name, value
     else:
       yield from _struct_items(value, f'{prefix}.{name}')
 
@@ -98,26 +99,23 @@ def model_differences(a, b):
   differences += [name for name in plain
                   if getattr(a, name) != getattr(b, name)]
   for struct in _STRUCTS:
-    items_b = dict(_struct_items(getattr(b, struct), struct))
-    for name, x in _struct_items(getattr(a, struct), struct):
+    items_b = {name: value for name, _, _, value
+               in _struct_items(getattr(b, struct), struct)}
+    for name, _, _, x in _struct_items(getattr(a, struct), struct):
       if np.asarray(x).tobytes() != np.asarray(items_b[name]).tobytes():
         differences.append(name)
   return differences
 
 
 def _copy_struct(destination, source):
-  for name in dir(source):
-    if name.startswith('_'):
-      continue
-    value = getattr(source, name)
-    if callable(value):
-      continue
+  """Copies every data attribute of an MjModel struct into the same struct
+  of another model (arrays in place)."""
+  for (_, owner, name, to), (_, _, _, value) in zip(
+      _struct_items(destination, ''), _struct_items(source, '')):
     if isinstance(value, np.ndarray):
-      getattr(destination, name)[...] = value
-    elif isinstance(value, (int, float)):
-      setattr(destination, name, value)
+      to[...] = value
     else:
-      _copy_struct(getattr(destination, name), value)
+      setattr(owner, name, value)
 
 
 def copy_model(destination, source):
