@@ -740,31 +740,13 @@ class DLOGoalTask(composer.Task):
   def _measure(self, physics):
     """The `StepState` of now; also computes every observable's value once
     (`_observation_values`, fresh arrays each step, which the observables
-    return and composer copies), and the two numbers of the drop rules.
-
-    Every site is read in one gather (`_measured_site_ids`); the arithmetic
-    is elementwise, or reduces the same axes of arrays of the same layout,
-    as in the plain formulas, so the values are the same, bit for bit."""
+    return and composer copies), and the two numbers of the drop rules."""
     views = self._data_views(physics)
     n, f = self._num_keypoints, self._num_fingertips
-    if self._compiled_measure is not None:
-      # The gather, the contact states and the distances below in one call
-      # (the same numbers; tests/test_fast_step.py compares the episodes).
-      ids, layout, observed_rows, rows, height = self._measure_arguments
-      sites = np.empty((len(ids), 3))
-      out = np.empty(self._measure_out_size)
-      (controlled, disabled, self._highest_keypoint,
-       self._nearest_palm_distance) = self._compiled_measure(
-           views.site_xpos, ids, sites, layout, observed_rows, rows, height,
-           out)
-      k = len(observed_rows)
-      palm_vectors, palm_distances = out[:3 * k], out[3 * k:4 * k]
-      fingertip_distances = out[4 * k:]
-    else:
-      # `take` gathers what fancy indexing does, with less dispatch (2-3 us
-      # less each, right after the physics).
-      sites = views.site_xpos.take(self._measured_site_ids, axis=0)
-      controlled, disabled = self._contact_states(sites)
+    measure = (self._measure_geometry_numpy if self._compiled_measure is None
+               else self._measure_geometry_compiled)
+    (sites, controlled, disabled, palm_vectors, palm_distances,
+     fingertip_distances) = measure(views.site_xpos)
     flat = sites.ravel()
     keypoints = sites[:n]
     controlled_keypoint = keypoints[self._config.controlled_keypoint]
@@ -777,32 +759,12 @@ class DLOGoalTask(composer.Task):
         distance=self.goal_distance(controlled_keypoint, self._goal),
         controlled=controlled,
         disabled=disabled)
-    observed = keypoints[self._observed_slice]
-    if self._compiled_measure is None:
-      # The fingertips and the palm minus each observed keypoint, (f + 1,
-      # k, 3): [f] holds the keypoint-to-palm vectors, [:f] the negated
-      # keypoint-to-fingertip ones (the same squares). sqrt of the sum of
-      # squares over the last axis is what np.linalg.norm(x, axis=-1)
-      # computes, bit for bit, without its per-call overhead.
-      to_hand = sites[n:n + f + 1, None] - observed
-      distances = np.sqrt(np.add.reduce(to_hand * to_hand, axis=-1))
-      palm_vectors = to_hand[f].ravel()
-      palm_distances = distances[f]
-      fingertip_distances = distances[:f].T.ravel()
-      # np.maximum.reduce is what ndarray.max calls (and so on), without
-      # the Python wrapper.
-      self._highest_keypoint = np.maximum.reduce(keypoints[:, 2])
-      if self._observes_every_keypoint:
-        self._nearest_palm_distance = np.minimum.reduce(palm_distances)
-      else:
-        to_palm = keypoints - state.palm
-        self._nearest_palm_distance = np.minimum.reduce(np.sqrt(
-            np.add.reduce(to_palm * to_palm, axis=-1)))
     self._observation_values = {
         'hand_joint_positions': state.hand_qpos,
         'hand_joint_velocities': state.hand_qvel,
-        'dlo_keypoint_positions': (flat[:3 * n] if self._observes_every_keypoint
-                                   else observed.ravel()),
+        'dlo_keypoint_positions': (
+            flat[:3 * n] if self._observes_every_keypoint
+            else keypoints[self._observed_slice].ravel()),
         'fingertip_positions': flat[3 * n:3 * (n + f)],
         'palm_position': state.palm,
         'dlo_to_palm_vectors': palm_vectors,
@@ -812,6 +774,54 @@ class DLOGoalTask(composer.Task):
         'keypoint_to_goal_vector': self._goal - controlled_keypoint,
     }
     return state
+
+  def _measure_geometry_compiled(self, site_xpos):
+    """`_measure_geometry_numpy`'s results, the same numbers, in one call
+    to the compiled code (`geometry.compiled_measure`; tests/test_fast_step.py
+    compares whole episodes)."""
+    ids, layout, observed_rows, rows, height = self._measure_arguments
+    sites = np.empty((len(ids), 3))
+    out = np.empty(self._measure_out_size)
+    (controlled, disabled, self._highest_keypoint,
+     self._nearest_palm_distance) = self._compiled_measure(
+         site_xpos, ids, sites, layout, observed_rows, rows, height, out)
+    k = len(observed_rows)
+    return (sites, controlled, disabled, out[:3 * k], out[3 * k:4 * k],
+            out[4 * k:])
+
+  def _measure_geometry_numpy(self, site_xpos):
+    """Gathers every measured site (`_measured_site_ids`, one gather) and
+    returns them with the contact states, the palm-to-keypoint vectors and
+    distances and the fingertip-keypoint distances (keypoint-major) of the
+    observed keypoints; sets the two numbers of the drop rules.
+
+    The arithmetic is elementwise, or reduces the same axes of arrays of the
+    same layout, as in the plain formulas, so the values are the same, bit
+    for bit."""
+    n, f = self._num_keypoints, self._num_fingertips
+    # `take` gathers what fancy indexing does, with less dispatch (2-3 us
+    # less each, right after the physics).
+    sites = site_xpos.take(self._measured_site_ids, axis=0)
+    controlled, disabled = self._contact_states(sites)
+    keypoints = sites[:n]
+    # The fingertips and the palm minus each observed keypoint, (f + 1, k,
+    # 3): [f] holds the keypoint-to-palm vectors, [:f] the negated
+    # keypoint-to-fingertip ones (the same squares). sqrt of the sum of
+    # squares over the last axis is what np.linalg.norm(x, axis=-1)
+    # computes, bit for bit, without its per-call overhead.
+    to_hand = sites[n:n + f + 1, None] - keypoints[self._observed_slice]
+    distances = np.sqrt(np.add.reduce(to_hand * to_hand, axis=-1))
+    # np.maximum.reduce is what ndarray.max calls (and so on), without the
+    # Python wrapper.
+    self._highest_keypoint = np.maximum.reduce(keypoints[:, 2])
+    if self._observes_every_keypoint:
+      self._nearest_palm_distance = np.minimum.reduce(distances[f])
+    else:
+      to_palm = keypoints - sites[n + f]
+      self._nearest_palm_distance = np.minimum.reduce(np.sqrt(
+          np.add.reduce(to_palm * to_palm, axis=-1)))
+    return (sites, controlled, disabled, to_hand[f].ravel(), distances[f],
+            distances[:f].T.ravel())
 
   def get_reward(self, physics):
     del physics
