@@ -129,8 +129,8 @@ def pinned_subproc_vec_env():
   """SB3's SubprocVecEnv with worker i pinned to core `worker_cpus(n)[i]`
   (a subclass; nothing else differs). Unpinned, the scheduler moves the
   workers between cores, each move leaving the physics' data in the other
-  core's cache: on the 2-core build machine, 2 pinned workers gave 1.73-1.82x
-  the throughput of 1 where unpinned ones gave 1.50-1.52x (BUILD_NOTES.md,
+  core's cache: on the 2-core build machine, 2 pinned workers gave 1.64-1.85x
+  the throughput of 1 where unpinned ones gave 1.50-1.65x (BUILD_NOTES.md,
   "SubprocVecEnv")."""
   from stable_baselines3.common import vec_env  # pylint: disable=g-import-not-at-top
 

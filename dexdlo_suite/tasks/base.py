@@ -425,10 +425,11 @@ class DLOGoalTask(composer.Task):
          self._surface_point_ids])
     self._num_keypoints, self._num_fingertips = n, f
     contact_rows = (np.arange(n), np.arange(n + f + 1, n + f + 11))
-    self._contact_states = geometry.contact_state_test(*contact_rows)
-    # The compiled measurement (geometry.compiled_measure), and its fixed
-    # arguments.
+    # The compiled measurement (geometry.compiled_measure) and its fixed
+    # arguments, or else NumPy's contact-state test.
     self._compiled_measure = geometry.compiled_measure()
+    self._contact_states = (geometry.contact_state_test(*contact_rows)
+                            if self._compiled_measure is None else None)
     self._measure_arguments = (
         np.asarray(self._measured_site_ids, np.int64),
         np.array([n, f], np.int64),
