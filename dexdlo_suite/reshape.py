@@ -7,9 +7,10 @@ of the current MJCF gives -- every array field, `opt`, `vis` and `stat`, bit
 for bit (`model_differences` is the test) -- in a few ms:
 
 1. The entity's MJCF alone (`entity.mjcf_model.to_xml_string()`, which
-   carries the scene's `<compiler>`, `<option>` and `<size>`) is compiled:
-   a small model whose bodies, joints, geoms and sites are the entity's, by
-   name, in the full model.
+   carries the scene's `<compiler>`, `<option>` and `<size>`, parsed once
+   into an `MjSpec` that later updates set values on) is compiled: a small
+   model whose bodies, joints, geoms and sites are the entity's, by name, in
+   the full model.
 2. A pristine copy of the full model, taken right after its compile
    (`Reshaper.__init__`), receives the fields that depend on the entity's
    shape and mass (`_COPIED`, and the bodies' bounding volumes `bvh_aabb`),
@@ -56,6 +57,15 @@ _OBJECT_TYPES = {
     'site': mujoco.mjtObj.mjOBJ_SITE,
 }
 _STRUCTS = ('opt', 'vis', 'stat')
+# The attributes of the entity's elements that the kept standalone spec is
+# updated from (`Reshaper._compile_standalone`): every one that decides a
+# field of `_COPIED`. A value unset on the element is its default class's.
+_SPEC_ATTRIBUTES = {
+    'body': ('pos', 'quat'),
+    'joint': ('pos', 'axis'),
+    'geom': ('size', 'fromto', 'pos', 'quat', 'mass'),
+    'site': ('pos', 'quat', 'size'),
+}
 
 
 def array_fields(model):
@@ -242,6 +252,45 @@ class Reshaper:
     self._supported = not (self.model.nflex
                            or _sets_springlength(root_model.default))
     self._data = None
+    self._spec = None  # See `_compile_standalone`.
+
+  def _compile_standalone(self):
+    """The entity's MJCF compiled alone.
+
+    The first call parses PyMJCF's XML of the entity into an `MjSpec` and
+    keeps it; later calls set the `_SPEC_ATTRIBUTES` of its elements to the
+    MJCF's values and compile it again, which spares PyMJCF's
+    `to_xml_string` (8.5 ms of the DLO's 19 ms update). The values are the
+    same doubles: PyMJCF writes floats with 17 significant digits, which
+    read back exactly. Where an element takes a value from a default class
+    other than the entity's root default, the XML path runs every time."""
+    mjcf_model = self._entity.mjcf_model
+    if self._spec is None or mjcf_model.default.default:
+      self._spec = mujoco.MjSpec.from_string(mjcf_model.to_xml_string(),
+                                             assets=mjcf_model.get_assets())
+      return self._spec.compile()
+    for kind, names in _SPEC_ATTRIBUTES.items():
+      find = getattr(self._spec, kind)
+      default = getattr(mjcf_model.default, kind, None)
+      for element in self._elements[kind]:
+        target = find(element.name)
+        dclass = getattr(element, 'dclass', None)
+        if (target is None or dclass not in (None, mjcf_model.default)
+            or getattr(element, 'childclass', None) is not None):
+          self._spec = None
+          return self._compile_standalone()
+        for name in names:
+          value = getattr(element, name)
+          if value is None and default is not None:
+            value = getattr(default, name)
+          if value is None:
+            continue
+          if np.ndim(value):
+            full = np.array(getattr(target, name), dtype=float)
+            full[:len(value)] = value
+            value = full
+          setattr(target, name, value)
+    return self._spec.compile()
 
   def _standalone_ids(self, standalone):
     """The standalone model's ids of the entity's elements by kind, or None
@@ -270,9 +319,7 @@ class Reshaper:
     """
     if not self._supported:  # Flexes, or spring lengths from defaults.
       return False
-    mjcf_model = self._entity.mjcf_model
-    standalone = mujoco.MjModel.from_xml_string(mjcf_model.to_xml_string(),
-                                                mjcf_model.get_assets())
+    standalone = self._compile_standalone()
     ids = self._standalone_ids(standalone)
     if ids is None:
       return False

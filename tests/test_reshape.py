@@ -30,7 +30,11 @@ def _fresh_model(env):
 
 
 @pytest.mark.parametrize('task_name', suite.TASK_NAMES)
-def test_in_place_model_equals_a_fresh_compile(task_name):
+def test_in_place_model_equals_a_fresh_compile(task_name, monkeypatch):
+  parses = []
+  from_string = mujoco.MjSpec.from_string
+  monkeypatch.setattr(mujoco.MjSpec, 'from_string',
+                      lambda *a, **k: parses.append(1) or from_string(*a, **k))
   env = suite.load('dexdlo', task_name, environment_kwargs={
       'random_state': 0, 'reshape_in_place': False})
   physics, task = env.physics, env.task
@@ -50,6 +54,9 @@ def test_in_place_model_equals_a_fresh_compile(task_name):
     assert task.update_model_in_place(physics)
     assert reshape.model_differences(model, fresh) == []
     assert physics.model.ptr is model
+  # The XML was parsed for the first update only; the later ones updated
+  # the kept spec.
+  assert len(parses) == 1
 
 
 def test_model_differences_names_each_kind_of_field():
