@@ -430,6 +430,9 @@ class DLOGoalTask(composer.Task):
     self._compiled_measure = geometry.compiled_measure()
     self._contact_states = (geometry.contact_state_test(*contact_rows)
                             if self._compiled_measure is None else None)
+    self._measure_geometry = (
+        self._measure_geometry_numpy if self._compiled_measure is None
+        else self._measure_geometry_compiled)
     self._measure_arguments = (
         np.asarray(self._measured_site_ids, np.int64),
         np.array([n, f], np.int64),
@@ -744,10 +747,8 @@ class DLOGoalTask(composer.Task):
     return and composer copies), and the two numbers of the drop rules."""
     views = self._data_views(physics)
     n, f = self._num_keypoints, self._num_fingertips
-    measure = (self._measure_geometry_numpy if self._compiled_measure is None
-               else self._measure_geometry_compiled)
     (sites, controlled, disabled, palm_vectors, palm_distances,
-     fingertip_distances) = measure(views.site_xpos)
+     fingertip_distances) = self._measure_geometry(views.site_xpos)
     flat = sites.ravel()
     keypoints = sites[:n]
     controlled_keypoint = keypoints[self._config.controlled_keypoint]
