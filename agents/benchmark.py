@@ -22,7 +22,11 @@ the actuators' control ranges; the task then applies its 0.4 rad limit):
 - `vec_steps_per_s[n]` for `--n_envs` in SB3's SubprocVecEnv, its workers
   pinned one per core as `agents.train` runs them (`--pin_workers`; median of
   `--vec_rounds` blocks, the sizes interleaved), and the scaling: the median
-  over rounds of the largest size's throughput over one environment's;
+  over rounds of the largest size's throughput over one environment's, with
+  a distribution-free 95 % interval of that median (`median_interval`);
+- `vec_reference_*` (`--vec_reference`): the same for `ConstantWorkEnv`, a
+  stand-in whose every step does the same physics work, in the same rounds:
+  the scaling the machine and the pipes allow without step-to-step variation;
 - `split`: the share of a step spent in physics, observables, `measure` (the
   task's `_measure`: the site gather, the contact-state tests and the
   distances), reward and termination, action handling and the rest of composer
@@ -42,6 +46,7 @@ import collections
 import cProfile
 import functools
 import json
+import math
 import os
 import platform
 import pstats
@@ -51,6 +56,7 @@ import time
 
 from absl import app
 from absl import flags
+import gymnasium
 import mujoco
 import numpy as np
 
@@ -75,6 +81,15 @@ _VEC_ROUNDS = flags.DEFINE_integer(
 _PIN_WORKERS = flags.DEFINE_boolean(
     'pin_workers', True, 'Pin SubprocVecEnv worker i to the i-th core, as '
     'agents.train does (False: SB3\'s plain SubprocVecEnv).')
+_VEC_REFERENCE = flags.DEFINE_boolean(
+    'vec_reference', True, 'Also time, in the same rounds, the scaling of a '
+    'stand-in environment whose every step does the same physics work, as '
+    'long as the task\'s mean step (ConstantWorkEnv): what the machine '
+    'allows without step-to-step variation.')
+_MACHINE = flags.DEFINE_boolean(
+    'machine', False, 'Also measure, on the first task\'s fixed step '
+    '(ConstantWorkEnv), how much the machine\'s speed varies and what two '
+    'processes that only compute get over one (measure_machine).')
 _RESETS = flags.DEFINE_integer('resets', 5, 'Resets timed per kind.',
                                lower_bound=1)
 _SEED = flags.DEFINE_integer('seed', 0, 'Environment and action seed.')
@@ -305,6 +320,180 @@ def make_gym_env(task_name, seed):
   return gym_env.make_env(task_name, environment_kwargs={'random_state': seed})
 
 
+class ConstantWorkEnv(gymnasium.Env):
+  """The scaling reference: a Gymnasium environment whose every step does
+  the same physics work, `substeps` calls of `mj_step` from one fixed state
+  of the task (reached by `settle_steps` random actions from `seed`), and
+  returns that state's observation and info (the same pipe traffic as the
+  task's). Its SubprocVecEnv scaling is what the machine and the pipes allow
+  for a workload of this size with no step-to-step variation of its own; the
+  task's differs from it by what the task's varying step cost (contacts,
+  solver iterations, resets) adds to the wait for the slower worker."""
+
+  def __init__(self, task_name, seed, substeps=PHYSICS_SUBSTEPS,
+               settle_steps=50):
+    self._env = make_gym_env(task_name, seed)
+    self.observation_space = self._env.observation_space
+    self.action_space = self._env.action_space
+    self._substeps = substeps
+    self._env.reset(seed=seed)
+    rng = np.random.RandomState(seed)
+    for _ in range(settle_steps):
+      self._output = self._env.step(
+          rng.uniform(-1, 1, self.action_space.shape).astype(np.float32))
+    physics = self._env.unwrapped.dm_env.physics
+    self._model, self._data = physics.model.ptr, physics.data.ptr
+    self._kind = mujoco.mjtState.mjSTATE_INTEGRATION
+    self._state = np.empty(mujoco.mj_stateSize(self._model, self._kind))
+    mujoco.mj_getState(self._model, self._data, self._state, self._kind)
+
+  def reset(self, *, seed=None, options=None):
+    del seed, options
+    return self._output[0], dict(self._output[4])
+
+  def step(self, action):
+    del action
+    mujoco.mj_setState(self._model, self._data, self._state, self._kind)
+    for _ in range(self._substeps):
+      mujoco.mj_step(self._model, self._data)
+    observation, _, _, _, info = self._output
+    return observation, 0.0, False, False, dict(info)
+
+  def close(self):
+    self._env.close()
+
+
+def make_constant_work_env(task_name, seed, substeps):
+  """A picklable factory of `ConstantWorkEnv` for SubprocVecEnv."""
+  return ConstantWorkEnv(task_name, seed, substeps)
+
+
+def constant_work_substeps(task_name, seed, blocks=40, block=25):
+  """The `ConstantWorkEnv` substeps whose work lasts as long as the task's
+  mean Gymnasium step under random actions: both timed here, in alternating
+  blocks, so that drifts in the machine's speed cancel."""
+  task_env = make_gym_env(task_name, seed)
+  task_env.reset(seed=seed)
+  reference = ConstantWorkEnv(task_name, seed, substeps=1)
+  rng = np.random.RandomState(seed)
+  task_seconds = reference_seconds = 0.0
+  for _ in range(blocks):
+    actions = rng.uniform(-1, 1, (block,) + task_env.action_space.shape)
+    actions = actions.astype(np.float32)
+    start = time.perf_counter()
+    for action in actions:
+      _, _, terminated, truncated, _ = task_env.step(action)
+      if terminated or truncated:
+        task_env.reset()
+    task_seconds += time.perf_counter() - start
+    start = time.perf_counter()
+    for action in actions:
+      reference.step(action)
+    reference_seconds += time.perf_counter() - start
+  task_env.close()
+  reference.close()
+  return max(1, round(task_seconds / reference_seconds))
+
+
+_COMPUTE_SCRIPT = """
+import os, sys, time
+import numpy as np
+from agents import benchmark
+task, seed, cpu, seconds = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
+os.sched_setaffinity(0, {cpu})
+env = benchmark.ConstantWorkEnv(task, seed)
+action = np.zeros(env.action_space.shape, np.float32)
+env.step(action)
+print('ready', flush=True)
+sys.stdin.readline()
+steps, start = 0, time.perf_counter()
+while time.perf_counter() - start < seconds:
+  env.step(action)
+  steps += 1
+print(steps / (time.perf_counter() - start), flush=True)
+"""
+
+
+def _compute_rates(task_name, seed, cpus, seconds):
+  """Steps/s of `ConstantWorkEnv`, one fresh process per core in `cpus`, all
+  started together once every one is built (no pipes while they run)."""
+  processes = [subprocess.Popen(
+      [sys.executable, '-c', _COMPUTE_SCRIPT, task_name, str(seed), str(cpu),
+       str(seconds)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+      text=True, env=dict(os.environ)) for cpu in cpus]
+  try:
+    for process in processes:
+      if process.stdout.readline().strip() != 'ready':
+        raise RuntimeError('A compute probe failed to start.')
+    for process in processes:
+      process.stdin.write('go\n')
+      process.stdin.flush()
+    return [float(process.stdout.readline()) for process in processes]
+  finally:
+    for process in processes:
+      process.kill()
+      process.wait()
+
+
+def measure_machine(task_name, seed, seconds=4.0, rounds=3, repeats=2000):
+  """What the machine itself allows, with `ConstantWorkEnv`'s fixed step:
+
+  - `repeat_step_cv`: the coefficient of variation of that step's time,
+    repeated `repeats` times in this process (the step is the same every
+    time, so this is the machine's speed varying), and its lag-1
+    autocorrelation `repeat_step_lag1`;
+  - `parallel_compute_scaling`: per round, the throughput of two processes
+    that only repeat the step, one per core, over the mean of each alone:
+    the ceiling for 2 workers before any pipe or lockstep wait.
+  """
+  # pylint: disable=g-import-not-at-top
+  from agents import common
+  # pylint: enable=g-import-not-at-top
+  env = ConstantWorkEnv(task_name, seed)
+  action = np.zeros(env.action_space.shape, np.float32)
+  times = np.empty(repeats)
+  for i in range(repeats):
+    start = time.perf_counter()
+    env.step(action)
+    times[i] = time.perf_counter() - start
+  env.close()
+  times = times[repeats // 10:]  # warm-up
+  centred = times - times.mean()
+  result = {'repeat_step_us': float(times.mean() * 1e6),
+            'repeat_step_cv': float(times.std() / times.mean()),
+            'repeat_step_lag1': float(np.dot(centred[:-1], centred[1:])
+                                      / np.dot(centred, centred))}
+  cpus = common.worker_cpus(2)
+  ratios = []
+  for _ in range(rounds):
+    alone = [_compute_rates(task_name, seed, [cpu], seconds)[0]
+             for cpu in cpus]
+    together = _compute_rates(task_name, seed, cpus, seconds)
+    ratios.append(sum(together) / np.mean(alone))
+  result['parallel_compute_scaling'] = ratios
+  return result
+
+
+def median_interval(values, level=0.95):
+  """A distribution-free confidence interval of the median of `values`:
+  the order statistics (x_(k), x_(n+1-k)), 1-based, with k the largest
+  index such that P(Binomial(n, 1/2) < k) <= (1 - level) / 2. The interval
+  holds the true median with probability at least `level` for any continuous
+  distribution of independent samples. None if `n` is too small."""
+  x = np.sort(np.asarray(values, dtype=float))
+  n = len(x)
+  tail = (1.0 - level) / 2.0
+  k, cdf = 0, 0.0
+  while True:  # Stops at the first k with P(B <= k) > tail.
+    cdf += math.comb(n, k) / 2.0 ** n
+    if cdf > tail:
+      break
+    k += 1
+  if k == 0:
+    return None
+  return float(x[k - 1]), float(x[n - k])
+
+
 def measure_gym(task_name, seed, steps):
   env = make_gym_env(task_name, seed)
   env.reset(seed=seed)
@@ -321,49 +510,64 @@ def measure_gym(task_name, seed, steps):
   return steps / elapsed
 
 
-def measure_vec(task_name, seed, sizes, steps, rounds):
+def measure_vec(task_name, seed, sizes, steps, rounds, reference=False,
+                pin_workers=True):
   """SubprocVecEnv throughput (env steps/s, all envs together) per size.
 
-  All sizes' vector envs are built first; then each round times a block of
+  All vector envs are built first; then each round times a block of
   `steps // rounds` vector steps of every size in turn, so that each size
-  sees the same machine load. Returns the median block per size and the
-  median over rounds of the round's largest-to-1 ratio (paired within a
-  round: drifts in the machine's speed cancel).
+  sees the same machine load. Returns the median block per size, the median
+  over rounds of the round's largest-to-1 ratio (paired within a round:
+  drifts in the machine's speed cancel) and its 95 % interval
+  (`median_interval`). With `reference`, `ConstantWorkEnv`, its step as long
+  as the task's (`constant_work_substeps`), runs in the same rounds, every
+  worker on the same fixed state; its figures come under `vec_reference_`.
   """
   # pylint: disable=g-import-not-at-top
   from stable_baselines3.common import vec_env
   from agents import common
   # pylint: enable=g-import-not-at-top
-  cls = (common.pinned_subproc_vec_env() if _PIN_WORKERS.value
+  cls = (common.pinned_subproc_vec_env() if pin_workers
          else vec_env.SubprocVecEnv)
-  envs = {n: cls([functools.partial(make_gym_env, task_name, seed + i)
-                  for i in range(n)]) for n in sizes}
+  factories = {'vec': lambda i: functools.partial(make_gym_env, task_name,
+                                                  seed + i)}
+  result = {}
+  if reference:
+    substeps = constant_work_substeps(task_name, seed)
+    result['vec_reference_substeps'] = substeps
+    factories['vec_reference'] = lambda i: functools.partial(
+        make_constant_work_env, task_name, seed, substeps)
+  envs = {(kind, n): cls([factory(i) for i in range(n)])
+          for kind, factory in factories.items() for n in sizes}
   rng = np.random.RandomState(seed)
   block = max(1, steps // rounds)
-  samples = {n: [] for n in sizes}
+  samples = {key: [] for key in envs}
   try:
-    for n, env in envs.items():
+    for (_, n), env in envs.items():
       env.reset()
       for _ in range(10):  # warm-up
         env.step(rng.uniform(-1, 1, size=(n,) + env.action_space.shape)
                  .astype(np.float32))
     for _ in range(rounds):
-      for n, env in envs.items():
+      for (kind, n), env in envs.items():
         actions = rng.uniform(-1, 1, size=(block, n) + env.action_space.shape)
         actions = actions.astype(np.float32)
         start = time.perf_counter()
         for action in actions:
           env.step(action)
-        samples[n].append(n * block / (time.perf_counter() - start))
+        samples[kind, n].append(n * block / (time.perf_counter() - start))
   finally:
     for env in envs.values():
       env.close()
-  result = {'vec_steps_per_s': {n: float(np.median(v))
-                                for n, v in samples.items()},
-            'vec_samples': samples}
-  if 1 in sizes and len(sizes) > 1:
-    ratios = np.array(samples[max(sizes)]) / np.array(samples[1])
-    result['vec_scaling'] = float(np.median(ratios))
+  for kind in factories:
+    result[f'{kind}_steps_per_s'] = {
+        n: float(np.median(samples[kind, n])) for n in sizes}
+    result[f'{kind}_samples'] = {n: samples[kind, n] for n in sizes}
+    if 1 in sizes and len(sizes) > 1:
+      ratios = (np.array(samples[kind, max(sizes)])
+                / np.array(samples[kind, 1]))
+      result[f'{kind}_scaling'] = float(np.median(ratios))
+      result[f'{kind}_scaling_interval'] = median_interval(ratios)
   return result
 
 
@@ -447,7 +651,8 @@ def benchmark_task(task_name):
   sizes = sorted({int(x) for x in _N_ENVS.value})
   if sizes:
     result.update(measure_vec(task_name, seed, sizes, _VEC_STEPS.value,
-                              _VEC_ROUNDS.value))
+                              _VEC_ROUNDS.value, _VEC_REFERENCE.value,
+                              _PIN_WORKERS.value))
   else:
     result['vec_steps_per_s'] = {}
   return result
@@ -467,13 +672,20 @@ def format_table(results):
       ('new-DLO reset ms', 'reset_new_dlo_ms', '{:.1f}'),
       ('new-DLO recompile ms', 'reset_new_dlo_recompile_ms', '{:.0f}'),
       ('env MB', 'env_rss_mb', '{:.0f}'),
-      ('vec scaling', 'vec_scaling', '{:.2f}'),
+      ('vec scaling (95 % interval)', 'vec_scaling_text', '{}'),
+      ('constant-work scaling', 'vec_reference_scaling_text', '{}'),
   ]
   rows = [[title for title, _, _ in columns]]
   for result in results:
     result = dict(result, best_blocks='{:.0f} / {:.0f}'.format(
         result['env_steps_per_s_best_block'],
         result['physics_steps_per_s_best_block']))
+    for kind in ('vec', 'vec_reference'):
+      if f'{kind}_scaling' in result:
+        interval = result[f'{kind}_scaling_interval']
+        result[f'{kind}_scaling_text'] = '{:.2f} ({})'.format(
+            result[f'{kind}_scaling'],
+            '{:.2f}-{:.2f}'.format(*interval) if interval else 'few rounds')
     rows.append([fmt.format(result[key]) if key in result else '-'
                  for _, key, fmt in columns])
   widths = [max(len(row[i]) for row in rows) for i in range(len(columns))]
@@ -483,6 +695,10 @@ def format_table(results):
   for result in results:
     vec = ', '.join(f'{n} envs: {v:.0f}/s'
                     for n, v in result['vec_steps_per_s'].items())
+    if result.get('vec_reference_steps_per_s'):
+      vec += ' (constant-work reference: ' + ', '.join(
+          f'{n} envs: {v:.0f}/s'
+          for n, v in result['vec_reference_steps_per_s'].items()) + ')'
     split = ', '.join(f'{k} {v:.0%}' for k, v in sorted(
         result['split']['share'].items(), key=lambda kv: -kv[1]))
     lines.append(f'{result["task"]}: SubprocVecEnv {vec or "skipped"}; '
@@ -509,9 +725,13 @@ def main(argv):
                 'n_envs': _N_ENVS.value, 'pin_workers': _PIN_WORKERS.value,
                 'vec_steps': _VEC_STEPS.value,
                 'vec_rounds': _VEC_ROUNDS.value,
+                'vec_reference': _VEC_REFERENCE.value,
                 'seed': _SEED.value},
       'tasks': results,
   }
+  if _MACHINE.value:
+    report['machine_probe'] = measure_machine(_TASKS.value[0], _SEED.value)
+    print('Machine:', json.dumps(report['machine_probe']))
   if _PPO.value:
     report['ppo'] = measure_ppo(_TASKS.value[0], _SEED.value,
                                 results[0]['gym_steps_per_s'])

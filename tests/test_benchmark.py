@@ -1,6 +1,9 @@
 """The benchmark binary's measurements run and are consistent (short runs)."""
 
+import os
+
 import numpy as np
+import pytest
 
 from agents import benchmark
 from dexdlo_suite import suite
@@ -46,3 +49,68 @@ def test_measure_steps_and_split_report_positive_rates():
   table = benchmark.format_table([dict(
       result, task='end_tip_control', split=split, vec_steps_per_s={})])
   assert 'end_tip_control' in table
+
+
+def test_median_interval_is_the_order_statistics_interval():
+  # The 95 % distribution-free interval of a median is (x_(k), x_(n+1-k))
+  # with, from the binomial tables: n=6: k=1, n=10: k=2, n=20: k=6,
+  # n=40: k=14; below n=6 no interval reaches 95 %.
+  for n, k in ((6, 1), (10, 2), (20, 6), (40, 14)):
+    values = np.random.RandomState(n).permutation(np.arange(1.0, n + 1))
+    assert benchmark.median_interval(values) == (k, n + 1 - k), n
+  assert benchmark.median_interval([3.0, 1.0, 2.0, 5.0, 4.0]) is None
+  # Its coverage, over 2000 samples of 20 from a skewed distribution, is at
+  # least the stated level (exactly 95.9 % for n=20; sd 0.45 % here).
+  rng = np.random.RandomState(0)
+  hits = 0
+  for _ in range(2000):
+    low, high = benchmark.median_interval(rng.exponential(size=20))
+    hits += low <= np.log(2.0) <= high
+  assert hits / 2000 > 0.94
+
+
+def test_the_constant_work_env_repeats_one_step():
+  env = benchmark.ConstantWorkEnv('grab_right', seed=0, settle_steps=5)
+  observation, _ = env.reset()
+  data = env._data  # pylint: disable=protected-access
+  landings = []
+  actions = np.random.RandomState(0).uniform(
+      -1, 1, (3,) + env.action_space.shape)
+  for action in actions:
+    step_observation, reward, terminated, truncated, _ = env.step(
+        action.astype(np.float32))
+    landings.append(data.qpos.copy())
+    np.testing.assert_array_equal(step_observation, observation)
+    assert (reward, terminated, truncated) == (0.0, False, False)
+  # Whatever the action, every step starts from the same state: same work.
+  np.testing.assert_array_equal(landings[0], landings[1])
+  np.testing.assert_array_equal(landings[0], landings[2])
+  env.close()
+  # Sized to a grab_right step (physics 5 substeps of a varying state plus
+  # the Python around them): a few substeps of the fixed state, not 1 or 50.
+  assert 3 <= benchmark.constant_work_substeps('grab_right', 0, blocks=2) <= 15
+
+
+def test_measure_vec_reports_both_environments():
+  result = benchmark.measure_vec('bend', 0, [1, 2], steps=20, rounds=2,
+                                 reference=True)
+  for kind in ('vec', 'vec_reference'):
+    assert set(result[f'{kind}_steps_per_s']) == {1, 2}
+    assert all(v > 0 for v in result[f'{kind}_steps_per_s'].values())
+    assert len(result[f'{kind}_samples'][2]) == 2
+    assert result[f'{kind}_scaling'] > 0
+    assert result[f'{kind}_scaling_interval'] is None  # 2 rounds: too few
+  assert result['vec_reference_substeps'] >= 1
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2,
+                    reason='needs 2 cores to compare 2 processes with 1')
+def test_measure_machine_reports_the_machine_probe():
+  result = benchmark.measure_machine('bend', 0, seconds=0.5, rounds=1,
+                                     repeats=100)
+  assert result['repeat_step_us'] > 0
+  assert 0 <= result['repeat_step_cv'] < 1
+  assert -1 <= result['repeat_step_lag1'] <= 1
+  (scaling,) = result['parallel_compute_scaling']
+  # Two cores computing give more than one: the probe really ran both.
+  assert 1.2 < scaling < 2.5
