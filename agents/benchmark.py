@@ -27,6 +27,9 @@ the actuators' control ranges; the task then applies its 0.4 rad limit):
 - `vec_reference_*` (`--vec_reference`): the same for `ConstantWorkEnv`, a
   stand-in whose every step does the same physics work, in the same rounds:
   the scaling the machine and the pipes allow without step-to-step variation;
+- `machine_probe` (`--machine`, on the first task): how much the time of one
+  fixed physics step varies when repeated (the machine's speed), and what two
+  processes that only repeat it get over one (`measure_machine`);
 - `split`: the share of a step spent in physics, observables, `measure` (the
   task's `_measure`: the site gather, the contact-state tests and the
   distances), reward and termination, action handling and the rest of composer
