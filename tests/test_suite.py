@@ -170,6 +170,21 @@ def test_same_environment_draws_a_new_goal_each_episode():
   assert not np.allclose(first, second)
 
 
+@pytest.mark.parametrize('task', TASKS)
+def test_the_hands_geoms_are_every_geom_of_its_model(task):
+  # The task's hand-contact mask reads `ShadowHand.geoms`, looked up once at
+  # construction: it must still be every geom of the hand once a task is
+  # built (nothing adds one later), and exactly those in the mask.
+  env = _load(task)
+  env.reset()
+  hand = env.task._hand  # pylint: disable=protected-access
+  assert hand.geoms == tuple(hand.mjcf_model.find_all('geom'))
+  assert len(hand.geoms) > 20
+  ids = env.physics.bind(hand.geoms).element_id
+  mask = env.task._hand_geom_mask  # pylint: disable=protected-access
+  np.testing.assert_array_equal(np.flatnonzero(mask), np.sort(ids))
+
+
 class TestInitialGeometry:
 
   @pytest.mark.parametrize('task', TASKS)

@@ -447,8 +447,7 @@ class DLOGoalTask(composer.Task):
     self._dlo_geom_mask = np.zeros(ngeom, bool)
     self._dlo_geom_mask[bind(self._dlo.capsules).element_id] = True
     self._hand_geom_mask = np.zeros(ngeom, bool)
-    self._hand_geom_mask[bind(
-        self._hand.mjcf_model.find_all('geom')).element_id] = True
+    self._hand_geom_mask[bind(self._hand.geoms).element_id] = True
     self._action_spec = specs.BoundedArray(
         shape=(hand_consts.NUM_ACTUATORS,), dtype=np.float64,
         minimum=self._ctrl_range[:, 0], maximum=self._ctrl_range[:, 1],
