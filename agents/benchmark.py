@@ -488,7 +488,7 @@ def median_interval(values, level=0.95):
   tail = (1.0 - level) / 2.0
   k, cdf = 0, 0.0
   while True:  # Stops at the first k with P(B <= k) > tail.
-    cdf += math.comb(n, k) / 2.0 ** n
+    cdf += math.comb(n, k) / 2 ** n  # exact integers: no overflow at n > 1023
     if cdf > tail:
       break
     k += 1

@@ -59,6 +59,10 @@ def test_median_interval_is_the_order_statistics_interval():
     values = np.random.RandomState(n).permutation(np.arange(1.0, n + 1))
     assert benchmark.median_interval(values) == (k, n + 1 - k), n
   assert benchmark.median_interval([3.0, 1.0, 2.0, 5.0, 4.0]) is None
+  # Beyond 1023 rounds 2.0 ** n overflows a float; the normal approximation
+  # puts k at n/2 - 1.96 sqrt(n)/2 = 956.2 for n = 2000.
+  low, high = benchmark.median_interval(np.arange(1.0, 2001))
+  assert 954 <= low <= 958 and high == 2001 - low
   # Its coverage, over 2000 samples of 20 from a skewed distribution, is at
   # least the stated level (exactly 95.9 % for n=20; sd 0.45 % here).
   rng = np.random.RandomState(0)
