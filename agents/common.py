@@ -175,11 +175,14 @@ def run_episodes(env, predict, episodes, seed=None):
 
   Returns:
     A list of dicts, one per episode: reward, length (control steps),
-    success, failure, truncated, time_to_success_s (None unless success).
+    success, failure, failure_reason, truncated, time_to_success_s (None
+    unless success), and the true distance of X to G at the start and the
+    end, with their difference, distance_moved_m (m; positive: toward G).
   """
   results = []
   for index in range(episodes):
-    observation, _ = env.reset(seed=seed if index == 0 else None)
+    observation, info = env.reset(seed=seed if index == 0 else None)
+    start_distance = info['goal_distance']
     total, length = 0.0, 0
     while True:
       observation, reward, terminated, truncated, info = env.step(
@@ -191,17 +194,23 @@ def run_episodes(env, predict, episodes, seed=None):
     success = bool(info['is_success'])
     results.append(dict(
         reward=total, length=length, success=success,
-        failure=bool(info['is_failure']), truncated=bool(truncated),
-        time_to_success_s=length * CONTROL_TIMESTEP if success else None))
+        failure=bool(info['is_failure']),
+        failure_reason=info['failure_reason'], truncated=bool(truncated),
+        time_to_success_s=length * CONTROL_TIMESTEP if success else None,
+        start_distance_m=start_distance, end_distance_m=info['goal_distance'],
+        distance_moved_m=start_distance - info['goal_distance']))
   return results
 
 
 def summarize_episodes(results):
-  """Success rate, mean/std reward, mean length, mean time to success."""
+  """Success rate, mean/std reward, mean length, mean time to success,
+  mean distance X moved toward G (all episodes, and the successful ones)."""
   nan = float('nan')
   if not results:
     return dict(episodes=0, success_rate=nan, mean_reward=nan,
-                std_reward=nan, mean_length=nan, mean_time_to_success_s=nan)
+                std_reward=nan, mean_length=nan, mean_time_to_success_s=nan,
+                mean_distance_moved_m=nan,
+                mean_distance_moved_in_success_m=nan)
   rewards = np.array([r['reward'] for r in results])
   times = [r['time_to_success_s'] for r in results if r['success']]
   return dict(
@@ -210,7 +219,12 @@ def summarize_episodes(results):
       mean_reward=float(rewards.mean()),
       std_reward=float(rewards.std()),
       mean_length=float(np.mean([r['length'] for r in results])),
-      mean_time_to_success_s=float(np.mean(times)) if times else nan)
+      mean_time_to_success_s=float(np.mean(times)) if times else nan,
+      mean_distance_moved_m=float(np.mean(
+          [r['distance_moved_m'] for r in results])),
+      mean_distance_moved_in_success_m=float(np.mean(
+          [r['distance_moved_m'] for r in results if r['success']]))
+      if times else nan)
 
 
 # --- Checkpoints. ---

@@ -11,7 +11,10 @@ reset is seeded with `--seed`, so the same flags give the same table.
 
 Time to success = control steps until the success flag * 0.01 s, averaged
 over the successful episodes (the paper reports 1.9 s for grab right, 0.8 s
-for grab left, 13.5 s for pulling 0.4 kg).
+for grab left, 13.5 s for pulling 0.4 kg). Distance moved = X's true
+distance to G at reset minus at the episode's end, m, averaged over all
+episodes (the JSON also has it over the successful ones; the paper reports
+0.6 m, 0.35 m and 0.3 m).
 
 Randomization level: `--initial_successes=N` passes `initial_successes=N` to
 the task (N=1000: the full ranges), where the task supports it; without it
@@ -103,15 +106,16 @@ def save_video(path, model, config, task_kwargs, seed, max_steps=None):
 
 def format_table(summaries):
   header = ('task', 'step', 'episodes', 'success rate', 'mean reward',
-            'time to success (s)')
+            'time to success (s)', 'distance moved (m)')
   rows = [header]
+  number = lambda value, digits: ('n/a' if value != value
+                                  else f'{value:.{digits}f}')
   for s in summaries:
     rows.append((s['task'], str(s['step']), str(s['episodes']),
                  f'{s["success_rate"]:.2f}',
                  f'{s["mean_reward"]:.1f} +- {s["std_reward"]:.1f}',
-                 'n/a' if s['mean_time_to_success_s'] != s[
-                     'mean_time_to_success_s']
-                 else f'{s["mean_time_to_success_s"]:.2f}'))
+                 number(s['mean_time_to_success_s'], 2),
+                 number(s['mean_distance_moved_m'], 3)))
   widths = [max(len(r[i]) for r in rows) for i in range(len(header))]
   lines = ['  '.join(c.ljust(w) for c, w in zip(r, widths)) for r in rows]
   lines.insert(1, '  '.join('-' * w for w in widths))

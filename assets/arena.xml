@@ -43,7 +43,7 @@
          P_22) and the bend and end-tip goals are in view. top: straight down,
          pulley included. side: from the thumb side, 25 deg down, for heights
          (the pull weight, the hanging DLO of bend). -->
-    <camera name="front" pos="1.32 0 1.05" xyaxes="0 1 0 -0.707 0 0.707" fovy="55"/>
+    <camera name="front" pos="1.32 0 1.05" xyaxes="0 1 0 -0.707 0 0.707" fovy="62"/>
     <camera name="top" pos="0.22 -0.15 1.95" xyaxes="0 1 0 -1 0 0" fovy="50"/>
     <camera name="side" pos="0.3 -1.75 0.5" xyaxes="1 0 0 0 0.421 0.907" fovy="45"/>
   </worldbody>

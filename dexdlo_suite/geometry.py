@@ -167,6 +167,25 @@ def is_disabled(keypoints, thumb_tip, wrist, base,
                           disabled_surface(thumb_tip, wrist, base, height))
 
 
+def hand_keypoint_observations(keypoints, fingertips, palm):
+  """The paper's DLO-to-hand observations of keypoints (k, 3).
+
+  Returns:
+    DLO to palm vectors, palm - P_i, flat (3k,); DLO to palm distances,
+    ||palm - P_i||, (k,); DLO to fingertip distances ||F_j - P_i||,
+    keypoint-major (k * len(fingertips),).
+  """
+  # The fingertips and the palm minus each keypoint, (f + 1, k, 3): [f]
+  # holds the keypoint-to-palm vectors, [:f] the fingertip ones. sqrt of
+  # the sum of squares over the last axis is what np.linalg.norm(x,
+  # axis=-1) computes, bit for bit, without its per-call overhead.
+  hand = np.concatenate([fingertips, palm[None]])
+  to_hand = hand[:, None] - keypoints
+  distances = np.sqrt(np.add.reduce(to_hand * to_hand, axis=-1))
+  f = len(fingertips)
+  return to_hand[f].ravel(), distances[f], distances[:f].T.ravel()
+
+
 # Layout of the (10, 3) `surface_points` of `contact_states`: the thumb
 # chain t0..t3 (t3 = the thumb tip T), the index chain f0..f3, the wrist W
 # and the base B. Rows 10 and 11 are added: B + up and W + up.

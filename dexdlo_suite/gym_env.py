@@ -239,6 +239,8 @@ class DexDLOEnv(gymnasium.Env):
     info['failure_reason'] = task.failure_reason
     info['reward_terms'] = task.reward_terms
     info['step_count'] = int(task.step_count)
+    # The true ||X - G|| (bend: |z(X) - z(G)|) now, m.
+    info['goal_distance'] = float(task.step_state.distance)
     count = curriculum_success_count(task)
     if count is not None:
       info['curriculum_successes'] = count

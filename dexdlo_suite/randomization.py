@@ -211,31 +211,6 @@ def _check_positive_range(name, value_range):
 PAPER_RANGES = Ranges()
 
 
-class GaussianNoise:
-  """An observable corruptor: adds N(0, (sigma * scale())^2) per element.
-
-  `scale` is read on every call (the curriculum's noise fraction of the
-  current episode). At scale 0 the value passes unchanged and no random
-  numbers are drawn.
-  """
-
-  def __init__(self, sigma, scale):
-    if not sigma >= 0:
-      raise ValueError(f'A noise sigma must be >= 0, got {sigma!r}.')
-    self._sigma = float(sigma)
-    self._scale = scale
-
-  @property
-  def sigma(self):
-    return self._sigma
-
-  def __call__(self, value, random_state):
-    std = self._sigma * self._scale()
-    if std == 0.0:
-      return value
-    return value + random_state.normal(0.0, std, size=np.shape(value))
-
-
 @dataclasses.dataclass
 class CurriculumState:
   """The curriculum's state: how many episodes ended in success.

@@ -51,6 +51,13 @@ def failure_reward(failure):
   return FAILURE_WEIGHT * float(failure)
 
 
+def counts_toward_success(distance, success_distance, controlled,
+                          needs_control):
+  """Whether a control step counts toward the success dwell: ||X - G|| < d
+  and, where the task needs it (bend), the DLO in the controlled state."""
+  return distance < success_distance and (controlled or not needs_control)
+
+
 def nearest_palm_distance(keypoints, palm):
   """Distance from the palm to the nearest keypoint, m."""
   return float(np.min(np.linalg.norm(np.asarray(keypoints) - palm, axis=-1)))
@@ -60,15 +67,26 @@ def is_dropped(keypoints, palm, floor_height, palm_rule_armed=True):
   """The DLO dropped away from the hand (the paper's first failure case).
 
   Dropped when the highest keypoint is less than `DROP_FLOOR_CLEARANCE` above
-  the floor, or -- once armed -- when the nearest keypoint is farther than
-  `DROP_PALM_DISTANCE` from the palm. The task arms the palm rule the first
-  time the DLO touches the hand: every task starts the DLO 10 cm above the
-  palm, on the rule's boundary, so before that it means nothing.
+  the floor, or -- once armed (`palm_rule_armed`) -- when the nearest
+  keypoint is farther than `DROP_PALM_DISTANCE` from the palm.
   """
   keypoints = np.asarray(keypoints)
   return is_dropped_by(keypoints[:, 2].max(),
                        nearest_palm_distance(keypoints, palm), floor_height,
                        palm_rule_armed)
+
+
+def palm_rule_armed(armed, nearest_palm):
+  """Whether the palm-distance drop rule applies from this step on.
+
+  A DLO can only "drop away from the hand" once it has been on it: the rule
+  is armed the first time the nearest keypoint comes within
+  `DROP_PALM_DISTANCE` of the palm, and stays armed for the episode. Every
+  task starts the DLO 10 cm above the upper palm, at or beyond the rule's
+  distance; a DLO that never comes near the hand is caught by the floor
+  rule (or, when an end is pinned, by the episode's step limit).
+  """
+  return bool(armed or nearest_palm <= DROP_PALM_DISTANCE)
 
 
 def is_dropped_by(highest_keypoint, nearest_palm, floor_height,

@@ -149,3 +149,16 @@ class TestRewardTerms:
     assert rewards.is_dropped(far, palm, -0.6, palm_rule_armed=True)
     assert not rewards.is_dropped(far, palm, -0.6, palm_rule_armed=False)
     assert not rewards.is_dropped(near, palm, -0.6, palm_rule_armed=True)
+
+  def test_palm_rule_arms_within_its_distance_and_stays_armed(self):
+    # A DLO falling from 12 cm is not dropped; once it came within 10 cm,
+    # leaving is a drop.
+    assert not rewards.palm_rule_armed(False, 0.12)
+    assert rewards.palm_rule_armed(False, 0.10)
+    assert rewards.palm_rule_armed(True, 0.5)
+    armed = False
+    for distance in (0.12, 0.11, 0.09, 0.15):
+      armed = rewards.palm_rule_armed(armed, distance)
+    assert armed
+    far = _line([0, -0.7, 0.15], [0, 0.7, 0.15])
+    assert rewards.is_dropped(far, np.zeros(3), -0.6, palm_rule_armed=armed)

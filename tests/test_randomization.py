@@ -136,22 +136,6 @@ def test_same_seed_and_count_give_the_same_draws():
   assert _draws(50, seed=3) != _draws(70, seed=3)
 
 
-def test_gaussian_noise_follows_its_scale():
-  scale = [0.0]
-  noise = rnd.GaussianNoise(0.02, lambda: scale[0])
-  value = np.zeros(20000)
-  random_state = np.random.RandomState(0)
-  before = random_state.get_state()[1].copy()
-  assert noise(value, random_state=random_state) is value
-  np.testing.assert_array_equal(random_state.get_state()[1], before)
-  for fraction in (0.01, 0.5, 1.0):
-    scale[0] = fraction
-    noisy = noise(value, random_state=random_state)
-    assert np.std(noisy) == pytest.approx(0.02 * fraction, rel=0.03)
-  with pytest.raises(ValueError, match='sigma'):
-    rnd.GaussianNoise(-1.0, lambda: 1.0)
-
-
 def test_noise_sigmas_are_the_papers():
   assert rnd.OBSERVATION_NOISE_SIGMA == pytest.approx({
       'hand_joint_positions': 0.02, 'hand_joint_velocities': 0.02,
@@ -289,8 +273,13 @@ def test_new_length_keeps_the_placement_consistent():
   np.testing.assert_allclose(np.linalg.norm(np.diff(keypoints, axis=0), axis=1),
                              length / dlo_module.NUM_KEYPOINTS, rtol=1e-9)
   placed = keypoints[task.config.placement_keypoint]
-  np.testing.assert_allclose(placed, task.palm_position(env.physics)
+  np.testing.assert_allclose(placed, task.upper_palm_position()
                              + [0, 0, base.DLO_START_HEIGHT], atol=1e-9)
+  # The upper palm moves with the drawn radius (one radius beyond the
+  # knuckles); the hand did not move.
+  knuckle = env.physics.bind(task.hand.surface_site('ff_proximal')).xpos
+  assert (task.upper_palm_position() - knuckle)[0] == pytest.approx(
+      task.dlo.radius)
 
 
 def test_placement_varies_within_its_range():
@@ -364,10 +353,9 @@ def test_noise_reaches_what_the_policy_sees_only():
     # Noise-free: the reward and success use the true state.
     np.testing.assert_array_equal(state.keypoints,
                                   task.step_keypoints(physics))
-    assert step.observation['keypoint_to_goal_distance'][0] == state.distance
-    np.testing.assert_array_equal(
-        step.observation['dlo_to_palm_distances'],
-        np.linalg.norm(state.palm - state.keypoints, axis=-1))
+    assert state.distance == pytest.approx(
+        np.linalg.norm(state.keypoints[task.config.controlled_keypoint]
+                       - task.goal))
     step = env.step(action)
     if step.last():
       break
@@ -377,6 +365,48 @@ def test_noise_reaches_what_the_policy_sees_only():
   # Action noise: the executed target is the action plus N(0, 0.1^2).
   executed = step.observation['previous_action']
   assert 0.03 < np.std(executed - action) < 0.2
+
+
+@pytest.mark.parametrize('task_name', ['grab_right', 'bend'])
+def test_derived_observations_come_from_the_noisy_ones(task_name):
+  """A robot sees noisy keypoints and fingertips and computes everything
+  else from them: every derived observation agrees with the noisy keypoint
+  observation, none with the true keypoints, so one observation does not
+  give the exact keypoints back."""
+  env = suite.load('dexdlo', task_name,
+                   task_kwargs={'initial_successes': 1000},
+                   environment_kwargs={'random_state': 0})
+  step = env.reset()
+  task = env.task
+  for _ in range(3):
+    step = env.step(np.full(20, 0.05))
+  obs = step.observation
+  truth = task.step_state
+  keypoints = obs['dlo_keypoint_positions'].reshape(-1, 3)
+  fingertips = obs['fingertip_positions'].reshape(-1, 3)
+  palm = obs['palm_position']
+  # The palm and the goal are exact (not in the paper's noise table).
+  np.testing.assert_array_equal(palm, truth.palm)
+  np.testing.assert_array_equal(obs['goal_position'], task.goal)
+  # What the derived observations imply is the noisy keypoints, not the
+  # true ones.
+  implied = palm - obs['dlo_to_palm_vectors'].reshape(-1, 3)
+  np.testing.assert_allclose(implied, keypoints, atol=1e-12)
+  np.testing.assert_allclose(obs['dlo_to_palm_distances'],
+                             np.linalg.norm(palm - keypoints, axis=-1))
+  np.testing.assert_allclose(
+      obs['dlo_to_fingertip_distances'],
+      np.linalg.norm(fingertips[None] - keypoints[:, None], axis=-1).ravel())
+  x = keypoints[task.config.controlled_keypoint]
+  np.testing.assert_allclose(obs['keypoint_to_goal_vector'], task.goal - x)
+  np.testing.assert_allclose(obs['keypoint_to_goal_distance'],
+                             [task.goal_distance(x, task.goal)])
+  # The true keypoints are about one sigma (10 mm) from every estimate.
+  sigma = rnd.OBSERVATION_NOISE_SIGMA['dlo_keypoint_positions']
+  for estimate in (keypoints, implied):
+    error = np.std(estimate - truth.keypoints)
+    assert 0.7 * sigma < error < 1.3 * sigma
+  assert abs(obs['keypoint_to_goal_distance'][0] - truth.distance) > 1e-6
 
 
 def test_no_noise_below_ten_successes():
@@ -465,7 +495,7 @@ def test_observation_ablations_change_exactly_their_observables():
 def _step_on(task, physics, previous, state):
   """Runs the task's reward and failure logic on constructed states."""
   task._step_state = previous  # pylint: disable=protected-access
-  task._measure = lambda physics: state  # pylint: disable=protected-access
+  task._measure = lambda physics, random_state=None: state  # pylint: disable=protected-access
   task.after_step(physics, np.random.RandomState(0))
   return task.reward_terms
 

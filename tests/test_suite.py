@@ -170,21 +170,6 @@ def test_same_environment_draws_a_new_goal_each_episode():
   assert not np.allclose(first, second)
 
 
-@pytest.mark.parametrize('task', TASKS)
-def test_the_hands_geoms_are_every_geom_of_its_model(task):
-  # The task's hand-contact mask reads `ShadowHand.geoms`, looked up once at
-  # construction: it must still be every geom of the hand once a task is
-  # built (nothing adds one later), and exactly those in the mask.
-  env = _load(task)
-  env.reset()
-  hand = env.task._hand  # pylint: disable=protected-access
-  assert hand.geoms == tuple(hand.mjcf_model.find_all('geom'))
-  assert len(hand.geoms) > 20
-  ids = env.physics.bind(hand.geoms).element_id
-  mask = env.task._hand_geom_mask  # pylint: disable=protected-access
-  np.testing.assert_array_equal(np.flatnonzero(mask), np.sort(ids))
-
-
 class TestInitialGeometry:
 
   @pytest.mark.parametrize('task', TASKS)
@@ -200,12 +185,21 @@ class TestInitialGeometry:
         np.tile(-shadow_hand.RIGHT_SIDE_DIRECTION, (24, 1)), atol=1e-9)
     assert keypoints[0, 1] < state.palm[1] < keypoints[24, 1]
     placed = keypoints[env.task.config.placement_keypoint]
-    np.testing.assert_allclose(placed, state.palm + [0, 0, 0.10], atol=1e-9)
+    np.testing.assert_allclose(
+        placed, env.task.upper_palm_position() + [0, 0, 0.10], atol=1e-9)
 
-  def test_grab_dlo_middle_is_over_the_palm(self):
+  def test_the_upper_palm_is_one_radius_beyond_the_knuckles(self):
     env = _load('grab_right')
     env.reset()
-    assert env.task.config.placement_keypoint == 12
+    task, physics = env.task, env.physics
+    knuckle = physics.bind(task.hand.surface_site('ff_proximal')).xpos
+    upper = task.upper_palm_position()
+    along = shadow_hand.FINGER_DIRECTION
+    assert (upper - knuckle).dot(along) == pytest.approx(task.dlo.radius)
+    # On the palm's centre line, at the palm's height, beyond the palm site.
+    np.testing.assert_allclose((upper - task.step_state.palm)[1:], 0,
+                               atol=1e-12)
+    assert (upper - task.step_state.palm).dot(along) > 0.05
 
   @pytest.mark.parametrize('task, keypoint', [('end_tip_control', 7),
                                               ('bend', 20)])
@@ -213,8 +207,9 @@ class TestInitialGeometry:
     env = _load(task)
     env.reset()
     state = env.task.step_state
-    np.testing.assert_allclose(state.keypoints[keypoint] - state.palm,
-                               [0, 0, 0.10], atol=1e-9)
+    np.testing.assert_allclose(
+        state.keypoints[keypoint] - env.task.upper_palm_position(),
+        [0, 0, 0.10], atol=1e-9)
 
   @pytest.mark.parametrize('task, tip', [('end_tip_control', 'last'),
                                          ('bend', 'first')])
@@ -419,8 +414,10 @@ class TestActions:
     env = _load('grab_right')
     env.reset()
     spec = env.action_spec()
-    for _ in range(20):
-      env.step(spec.maximum + 10.0)
+    # 8 steps of at most 0.4 rad reach every upper limit (the widest range
+    # is pi); the DLO, flung off by the closing hand, drops after 11.
+    for _ in range(8):
+      assert not env.step(spec.maximum + 10.0).last()
     np.testing.assert_allclose(
         env.physics.bind(env.task.hand.actuators).ctrl, spec.maximum)
 
@@ -479,11 +476,16 @@ class TestContactStatesOnTheHand:
     assert base.geometry.is_controlled(strand, thumb, index)
     assert not base.geometry.is_controlled(strand + [0, 0, 0.2], thumb, index)
 
-  def test_dlo_at_rest_on_the_open_hand_is_neither_state(self):
+  def test_dlo_at_rest_in_the_hooked_fingers_is_neither_state(self):
     env = _load('grab_right')
     env.reset()
+    hook = np.clip(np.zeros(20), env.action_spec().minimum,
+                   env.action_spec().maximum)
+    for i, name in enumerate(hand_consts.ACTUATOR_NAMES):
+      if name[-2:] in ('J3', 'J0') and 'TH' not in name:
+        hook[i] = 1.2
     for _ in range(100):
-      assert not env.step(np.zeros(20)).last()
+      assert not env.step(hook).last()
     state = env.task.step_state
     assert not state.disabled and not state.controlled
     # ... and it rests on the hand: within the palm drop distance.

@@ -79,19 +79,10 @@ class ShadowHand(composer.Entity):
     surface.update(zip(consts.FINGERTIP_NAMES, self._fingertip_sites))
     self._surface_sites = surface
     self._base_body = find('body', consts.BASE_BODY)
-    # Looked up once: the task's after_compile needs them at every compile
-    # and in-place update, and PyMJCF's find_all walks the whole hand
-    # (1-2 ms of a 13-15 ms new-DLO reset).
-    self._geoms = tuple(self._mjcf_root.find_all('geom'))
 
   @property
   def mjcf_model(self):
     return self._mjcf_root
-
-  @property
-  def geoms(self):
-    """Every geom of the hand, in document order."""
-    return self._geoms
 
   @property
   def joints(self):

@@ -116,6 +116,9 @@ class TaskConfig:
   placement_keypoint: int  # the keypoint placed 10 cm above the palm.
   anchored_end: Optional[str] = None  # see dlo.ANCHORED_ENDS.
   episode_steps: int = EPISODE_STEPS
+  # Whether a step counts towards success only in the controlled state
+  # (the hand holds the DLO between thumb and index finger).
+  success_needs_control: bool = False
 
 
 @dataclasses.dataclass
@@ -443,11 +446,6 @@ class DLOGoalTask(composer.Task):
     self._measure_out_size = 4 * k + k * f
     self._ctrl_low = self._ctrl_range[:, 0].copy()
     self._ctrl_high = self._ctrl_range[:, 1].copy()
-    ngeom = physics.model.ngeom
-    self._dlo_geom_mask = np.zeros(ngeom, bool)
-    self._dlo_geom_mask[bind(self._dlo.capsules).element_id] = True
-    self._hand_geom_mask = np.zeros(ngeom, bool)
-    self._hand_geom_mask[bind(self._hand.geoms).element_id] = True
     self._action_spec = specs.BoundedArray(
         shape=(hand_consts.NUM_ACTUATORS,), dtype=np.float64,
         minimum=self._ctrl_range[:, 0], maximum=self._ctrl_range[:, 1],
@@ -456,6 +454,7 @@ class DLOGoalTask(composer.Task):
     # pose: the reference of every task's DLO placement.
     physics.forward()
     self._nominal_palm = physics.data.site_xpos[self._palm_id].copy()
+    self._nominal_knuckle = physics.data.site_xpos[self._index_ids[0]].copy()
     # The observation spec is read before the first episode: give the
     # observables a state of the right shapes.
     self._previous_target = physics.data.ctrl[self._actuator_ids].copy()
@@ -537,8 +536,8 @@ class DLOGoalTask(composer.Task):
     self._warning_bytes = self._warning_numbers(physics).tobytes()
     self._reward = 0.0
     self._reward_terms = {}
-    self._step_state = self._measure(physics)
-    self._update_palm_rule(physics)
+    self._step_state = self._measure(physics, random_state)
+    self._update_palm_rule()
 
   def _place_hand(self, physics, base_offset):
     self._hand.set_pose(physics, position=np.asarray(base_offset, float))
@@ -548,10 +547,24 @@ class DLOGoalTask(composer.Task):
     physics.data.ctrl[self._actuator_ids] = np.clip(
         0.0, self._ctrl_range[:, 0], self._ctrl_range[:, 1])
 
+  def upper_palm_position(self):
+    """Where the DLO's axis is placed over the hand, before the 10 cm
+    lift: "the upper area of the hand palm" (paper "DLO Grabbing"), made
+    precise as the palm site moved along the fingers to the index knuckle
+    (the FFJ3 joint centre, the palm's upper edge) plus one DLO radius, so
+    that the DLO comes to lie against the knuckles, over the web between the
+    thumb and the index finger. Taken with the hand at its default base and
+    in its initial pose (world frame, m)."""
+    along_fingers = shadow_hand.FINGER_DIRECTION
+    to_knuckle = (self._nominal_knuckle - self._nominal_palm).dot(
+        along_fingers)
+    return self._nominal_palm + (to_knuckle + self._dlo.radius) * along_fingers
+
   def dlo_start_tip(self):
     """World position of P_0's outer tip when the DLO is placed (straight)."""
     length = self._dlo.segment_length
-    reference = self._nominal_palm + np.array([0, 0, DLO_START_HEIGHT])
+    reference = self.upper_palm_position() + np.array(
+        [0, 0, DLO_START_HEIGHT])
     along = -shadow_hand.RIGHT_SIDE_DIRECTION  # P_0 -> P_{n-1}.
     return reference - (self._config.placement_keypoint + 0.5) * length * along
 
@@ -621,19 +634,20 @@ class DLOGoalTask(composer.Task):
     self._previous_target = target
 
   def after_step(self, physics, random_state):
-    del random_state
     previous = self._step_state
     self._step_count += 1
     divergence = self._divergence(physics)
     if divergence:
       self._end_diverged_episode(divergence)
       return
-    state = self._measure(physics)
+    state = self._measure(physics, random_state)
     self._step_state = state
-    self._update_palm_rule(physics)
+    self._update_palm_rule()
     cfg = self._config
-    self._success_streak = (self._success_streak + 1
-                            if state.distance < cfg.success_distance else 0)
+    self._success_streak = (
+        self._success_streak + 1 if rewards.counts_toward_success(
+            state.distance, cfg.success_distance, state.controlled,
+            cfg.success_needs_control) else 0)
     self._disabled_streak = (self._disabled_streak + 1
                              if state.disabled and self._disabled_terms else 0)
     was_success = self._success
@@ -728,27 +742,26 @@ class DLOGoalTask(composer.Task):
                           'failure': 0.0}
     self._reward = 0.0
 
-  def _update_palm_rule(self, physics):
-    """Arms the palm-distance drop rule the first time the DLO touches the
-    hand: the DLO starts 10 cm above the palm, exactly at the rule's
-    distance, so it can only "drop away from the hand" once it has been on
-    it. (A DLO that misses the hand is caught by the floor rule.)"""
-    if not self._palm_rule_armed:
-      contact = physics.data.contact
-      geom1, geom2 = contact.geom1, contact.geom2
-      self._palm_rule_armed = bool(np.any(
-          (self._dlo_geom_mask[geom1] & self._hand_geom_mask[geom2])
-          | (self._dlo_geom_mask[geom2] & self._hand_geom_mask[geom1])))
+  def _update_palm_rule(self):
+    """Arms the palm-distance drop rule (`rewards.palm_rule_armed`)."""
+    self._palm_rule_armed = rewards.palm_rule_armed(
+        self._palm_rule_armed, self._nearest_palm_distance)
 
-  def _measure(self, physics):
+  def _measure(self, physics, random_state=None):
     """The `StepState` of now; also computes every observable's value once
     (`_observation_values`, fresh arrays each step, which the observables
-    return and composer copies), and the two numbers of the drop rules."""
+    return and composer copies), and the two numbers of the drop rules.
+
+    The state (reward, success, failure) is the true one. The observation
+    is what a robot would see: when the episode has noise, the raw
+    measurements of the paper's noise table get their Gaussian noise
+    (`_noisy_measurements`, drawn from `random_state`), and every
+    observation derived from keypoints and fingertips is computed from
+    those noisy values (`noisy_observations`)."""
     views = self._data_views(physics)
     n, f = self._num_keypoints, self._num_fingertips
     (sites, controlled, disabled, palm_vectors, palm_distances,
      fingertip_distances) = self._measure_geometry(views.site_xpos)
-    flat = sites.ravel()
     keypoints = sites[:n]
     controlled_keypoint = keypoints[self._config.controlled_keypoint]
     state = StepState(
@@ -760,21 +773,68 @@ class DLOGoalTask(composer.Task):
         distance=self.goal_distance(controlled_keypoint, self._goal),
         controlled=controlled,
         disabled=disabled)
-    self._observation_values = {
-        'hand_joint_positions': state.hand_qpos,
-        'hand_joint_velocities': state.hand_qvel,
-        'dlo_keypoint_positions': (
-            flat[:3 * n] if self._observes_every_keypoint
-            else keypoints[self._observed_slice].ravel()),
-        'fingertip_positions': flat[3 * n:3 * (n + f)],
+    noisy = self._noisy_measurements(state, random_state)
+    if noisy is None:
+      flat = sites.ravel()
+      self._observation_values = {
+          'hand_joint_positions': state.hand_qpos,
+          'hand_joint_velocities': state.hand_qvel,
+          'dlo_keypoint_positions': (
+              flat[:3 * n] if self._observes_every_keypoint
+              else keypoints[self._observed_slice].ravel()),
+          'fingertip_positions': flat[3 * n:3 * (n + f)],
+          'palm_position': state.palm,
+          'dlo_to_palm_vectors': palm_vectors,
+          'dlo_to_palm_distances': palm_distances,
+          'dlo_to_fingertip_distances': fingertip_distances,
+          'keypoint_to_goal_distance': np.array([state.distance]),
+          'keypoint_to_goal_vector': self._goal - controlled_keypoint,
+      }
+    else:
+      self._observation_values = self.noisy_observations(state, *noisy)
+    return state
+
+  def _noisy_measurements(self, state, random_state):
+    """(joint positions, joint velocities, keypoints, fingertips) with the
+    episode's Gaussian noise (paper Table "Std of Gaussian Noise", scaled by
+    `noise_fraction`), drawn in that order from `random_state`; None when
+    the episode has no noise (nothing is drawn then)."""
+    scale = self._noise_fraction
+    if scale == 0.0 or random_state is None:
+      return None
+    sigma = randomization.OBSERVATION_NOISE_SIGMA
+    noisy = lambda value, name: value + random_state.normal(
+        0.0, sigma[name] * scale, size=value.shape)
+    return (noisy(state.hand_qpos, 'hand_joint_positions'),
+            noisy(state.hand_qvel, 'hand_joint_velocities'),
+            noisy(state.keypoints, 'dlo_keypoint_positions'),
+            noisy(state.fingertips, 'fingertip_positions'))
+
+  def noisy_observations(self, state, hand_qpos, hand_qvel, keypoints,
+                         fingertips):
+    """The observation values from measured joint positions and
+    velocities, keypoints (n, 3) and fingertips (5, 3): every keypoint
+    observation -- positions, palm vectors and distances, fingertip
+    distances, X's distance and vector to G -- is computed from `keypoints`
+    and `fingertips` as given. The palm and G are exact (the paper gives
+    them no noise)."""
+    observed = keypoints[self._observed_slice]
+    palm_vectors, palm_distances, fingertip_distances = (
+        geometry.hand_keypoint_observations(observed, fingertips, state.palm))
+    measured_x = keypoints[self._config.controlled_keypoint]
+    return {
+        'hand_joint_positions': hand_qpos,
+        'hand_joint_velocities': hand_qvel,
+        'dlo_keypoint_positions': observed.ravel(),
+        'fingertip_positions': fingertips.ravel(),
         'palm_position': state.palm,
         'dlo_to_palm_vectors': palm_vectors,
         'dlo_to_palm_distances': palm_distances,
         'dlo_to_fingertip_distances': fingertip_distances,
-        'keypoint_to_goal_distance': np.array([state.distance]),
-        'keypoint_to_goal_vector': self._goal - controlled_keypoint,
+        'keypoint_to_goal_distance': np.array(
+            [self.goal_distance(measured_x, self._goal)]),
+        'keypoint_to_goal_vector': self._goal - measured_x,
     }
-    return state
 
   def _measure_geometry_compiled(self, site_xpos):
     """`_measure_geometry_numpy`'s results, the same numbers, in one call
@@ -805,24 +865,21 @@ class DLOGoalTask(composer.Task):
     sites = site_xpos.take(self._measured_site_ids, axis=0)
     controlled, disabled = self._contact_states(sites)
     keypoints = sites[:n]
-    # The fingertips and the palm minus each observed keypoint, (f + 1, k,
-    # 3): [f] holds the keypoint-to-palm vectors, [:f] the negated
-    # keypoint-to-fingertip ones (the same squares). sqrt of the sum of
-    # squares over the last axis is what np.linalg.norm(x, axis=-1)
-    # computes, bit for bit, without its per-call overhead.
-    to_hand = sites[n:n + f + 1, None] - keypoints[self._observed_slice]
-    distances = np.sqrt(np.add.reduce(to_hand * to_hand, axis=-1))
+    palm = sites[n + f]
+    palm_vectors, palm_distances, fingertip_distances = (
+        geometry.hand_keypoint_observations(
+            keypoints[self._observed_slice], sites[n:n + f], palm))
     # np.maximum.reduce is what ndarray.max calls (and so on), without the
     # Python wrapper.
     self._highest_keypoint = np.maximum.reduce(keypoints[:, 2])
     if self._observes_every_keypoint:
-      self._nearest_palm_distance = np.minimum.reduce(distances[f])
+      self._nearest_palm_distance = np.minimum.reduce(palm_distances)
     else:
-      to_palm = keypoints - sites[n + f]
+      to_palm = keypoints - palm
       self._nearest_palm_distance = np.minimum.reduce(np.sqrt(
           np.add.reduce(to_palm * to_palm, axis=-1)))
-    return (sites, controlled, disabled, to_hand[f].ravel(), distances[f],
-            distances[:f].T.ravel())
+    return (sites, controlled, disabled, palm_vectors, palm_distances,
+            fingertip_distances)
 
   def get_reward(self, physics):
     del physics
@@ -871,12 +928,9 @@ class DLOGoalTask(composer.Task):
 
   def _build_task_observables(self):
     """The paper's observables less the ablated ones. Keypoint-dependent
-    observables show `observed_keypoints` only; the reward, the success test
-    and the goal observables always use every keypoint and the true state.
-    Gaussian noise (`randomization.OBSERVATION_NOISE_SIGMA`) corrupts the
-    four observables the paper's noise table names, scaled by the episode's
-    `noise_fraction`; observables derived from keypoints are computed from
-    the true state."""
+    observables show `observed_keypoints` only; the reward and the success
+    test always use every keypoint and the true state. The values, noise
+    included, are computed by `_measure`."""
     self._observes_every_keypoint = (
         len(self._observed_keypoints) == self._dlo.num_segments)
     self._observed_slice = (slice(None) if self._observes_every_keypoint
@@ -894,19 +948,15 @@ class DLOGoalTask(composer.Task):
         lambda physics: self._previous_target.copy())
     removed = {name for ablation in self._observation_ablations
                for name in _REMOVED_OBSERVATIONS[ablation]}
-    noise_scale = lambda: self._noise_fraction
     observables = {}
     for name in OBSERVATION_NAMES:
       if name in removed:
         continue
-      sigma = randomization.OBSERVATION_NOISE_SIGMA.get(name)
-      corruptor = (None if sigma is None
-                   else randomization.GaussianNoise(sigma, noise_scale))
-      obs = observable.Generic(callables[name], corruptor=corruptor)
+      obs = observable.Generic(callables[name])
       obs.enabled = True
       # Every value above is a new array (or a view of one that `_measure`
-      # made this step), and so is a corrupted one: the environment's
-      # observation buffers keep it uncopied (environment.FRESH_ARRAY).
+      # made this step): the environment's observation buffers keep it
+      # uncopied (environment.FRESH_ARRAY).
       setattr(obs, environment.FRESH_ARRAY, True)
       observables[name] = obs
     return observables

@@ -3,7 +3,15 @@
 P_0's end-tip is fixed; the hand is fixed 10 cm beneath P_20's initial
 position; X = P_11. G lies 0.1 to 0.4 m beneath X's initial position, and
 only its height counts: the distance used by r_reach and by the success
-test is |z(X) - z(G)|, success when it is below d for the dwell.
+test is |z(X) - z(G)|.
+
+Success needs the hand to hold the DLO: |z(X) - z(G)| < d for more than 5
+control steps in the controlled state. The paper's bending is done by "the
+hand [that] grasps near to one end-tip" (Fig. "Five example tasks", (e)),
+and "a DLO held by the hand with the thumb and index finger is in the
+controlled state" (Sec. "Reward Function"). Without it, a hand that lets
+the DLO slide off passes X through every goal height on its way down
+before the drop rule can end the episode: gravity alone would succeed.
 """
 
 from dexdlo_suite.tasks import base
@@ -34,4 +42,5 @@ def bend_config():
       floor_height=FLOOR_HEIGHT,
       stiffness_type=STIFFNESS_TYPE,
       placement_keypoint=HAND_KEYPOINT,
-      anchored_end='first')
+      anchored_end='first',
+      success_needs_control=True)

@@ -6,7 +6,6 @@ bring X into the palm: X = P_2 (grab right: the DLO slides from right to
 left) or X = P_22 (grab left).
 """
 
-from dexdlo_suite import dlo as dlo_module
 from dexdlo_suite.tasks import base
 
 SUCCESS_DISTANCE = 0.08  # d, m (paper "DLO Grabbing").
@@ -14,8 +13,14 @@ FLOOR_HEIGHT = -0.12  # m (paper "Hand-DLO placement").
 STIFFNESS_TYPE = 'medium'  # paper "DLO parameters".
 RIGHT_KEYPOINT = 2  # X = P_2.
 LEFT_KEYPOINT = 22  # X = P_22.
-# Ours: the DLO's middle keypoint starts over the palm.
-CENTRE_KEYPOINT = (dlo_module.NUM_KEYPOINTS - 1) // 2
+# The keypoint placed over the upper palm, derived from the distances the
+# paper reports X moving (Sec. "Experiment Results": grab right 0.6 m, grab
+# left 0.35 m; an episode ends within d of G, so X starts about 0.6 + d and
+# 0.35 + d from G). With the DLO's axis 10 cm above the upper palm, P_14 over
+# it puts P_2 0.71 m and P_22 0.48 m from G at reset: of the keypoints, the
+# least-squares fit to 0.68 m and 0.43 m (P_12, the middle, gives 0.60 m
+# and 0.60 m).
+PLACEMENT_KEYPOINT = 14
 
 
 class Grab(base.DLOGoalTask):
@@ -32,4 +37,4 @@ def grab_config(controlled_keypoint):
       success_distance=SUCCESS_DISTANCE,
       floor_height=FLOOR_HEIGHT,
       stiffness_type=STIFFNESS_TYPE,
-      placement_keypoint=CENTRE_KEYPOINT)
+      placement_keypoint=PLACEMENT_KEYPOINT)

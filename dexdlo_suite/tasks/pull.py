@@ -14,7 +14,6 @@ limit: slack when shorter, inextensible (a one-sided constraint) when taut.
 
 import numpy as np
 
-from dexdlo_suite import dlo as dlo_module
 from dexdlo_suite import props
 from dexdlo_suite import randomization
 from dexdlo_suite.hands import shadow_hand
@@ -26,10 +25,18 @@ FLOOR_HEIGHT = -0.6  # m (paper "Hand-DLO placement").
 STIFFNESS_TYPE = 'soft'  # paper "DLO parameters".
 CONTROLLED_KEYPOINT = 4  # X = P_4.
 EPISODE_STEPS = 3000  # paper "Experiment Setup".
+# The keypoint placed over the upper palm, derived from the paper's "pull
+# 0.3 m" (Sec. "Experiment Results"; X ends within d of G, so it starts
+# about 0.3 + d = 0.38 m from G): P_10 over the upper palm puts P_4 0.37 m
+# from G at reset.
+PLACEMENT_KEYPOINT = 10
 # Ours: the pulley is 15 cm beyond P_0's tip, at its starting height, and
-# the weight's hook starts 25 cm beneath the pulley (0.45 m above the floor).
+# the weight's hook starts 50 cm beneath the pulley: bringing P_4 to the
+# palm lifts the weight about 0.35 m, so it still hangs free, 0.15 m below
+# the pulley, when the task succeeds; the weight starts 0.16 m above the
+# floor (-0.6 m).
 PULLEY_OFFSET = 0.15  # m, towards the hand's right-hand side.
-HANG_DEPTH = 0.25  # m.
+HANG_DEPTH = 0.50  # m.
 # Ours: a stiff string constraint (time constant 2 physics steps).
 STRING_SOLREF = (0.004, 1.0)
 
@@ -105,5 +112,5 @@ def pull_config():
       success_distance=SUCCESS_DISTANCE,
       floor_height=FLOOR_HEIGHT,
       stiffness_type=STIFFNESS_TYPE,
-      placement_keypoint=grab.CENTRE_KEYPOINT,
+      placement_keypoint=PLACEMENT_KEYPOINT,
       episode_steps=EPISODE_STEPS)
