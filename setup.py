@@ -21,7 +21,8 @@ setuptools.setup(
     packages=setuptools.find_packages(include=['dexdlo_suite*', 'agents*'])
     + ['dexdlo_suite.assets'],
     package_dir={'dexdlo_suite.assets': 'assets'},
-    package_data={'dexdlo_suite.assets': ['*.xml']},
+    package_data={'dexdlo_suite.assets': ['*.xml', 'policies/*.npz',
+                                          'policies/*.json']},
     ext_modules=[setuptools.Extension(
         'dexdlo_suite._contact', sources=['dexdlo_suite/_contact.c'],
         extra_compile_args=['-O2', '-ffp-contract=off'], optional=True)],

@@ -4,7 +4,8 @@ r"""Evaluates trained DexDLO policies: success rate, reward, time to success.
       --episodes=100 --output=runs/grab_right/eval.json
 
 `--checkpoint` is a checkpoint zip or a training log directory (its newest
-checkpoint); repeat it for a table with one row per task/checkpoint. Each
+checkpoint), `--policy=pretrained:<task>` a shipped policy
+(`agents.pretrained`); repeat either for a table with one row each. Each
 checkpoint is run for `--episodes` deterministic episodes (the policy's mean
 action) on its task, with its training task kwargs; the environment's first
 reset is seeded with `--seed`, so the same flags give the same table.
@@ -31,6 +32,9 @@ from absl import flags
 _CHECKPOINT = flags.DEFINE_multi_string(
     'checkpoint', None, 'Checkpoint zip or training log directory; '
     'repeatable.')
+_POLICY = flags.DEFINE_multi_string(
+    'policy', None, 'A shipped policy, pretrained:<task> (agents.pretrained); '
+    'repeatable, after the --checkpoint rows.')
 _EPISODES = flags.DEFINE_integer('episodes', 10, 'Episodes per checkpoint.',
                                  lower_bound=1)
 _SEED = flags.DEFINE_integer('seed', 0, 'Seed of the first reset.')
@@ -56,6 +60,25 @@ def _task_kwargs(config, initial_successes):
   return dict(kwargs, initial_successes=initial_successes), initial_successes
 
 
+def _evaluate(config, curriculum_state, predict, episodes, seed,
+              initial_successes, max_episode_steps):
+  """Runs `predict` on the task of a training `config`; returns the
+  summary dict (JSON-ready) and the task kwargs used."""
+  from agents import common  # pylint: disable=g-import-not-at-top
+  task_kwargs, used_successes = _task_kwargs(config, initial_successes)
+  limit = max_episode_steps or config['max_episode_steps']
+  env = common.make_env(config['task'], task_kwargs, limit)
+  if used_successes is None:
+    env.set_curriculum_state(curriculum_state)
+  results = common.run_episodes(env, predict, episodes, seed=seed)
+  env.close()
+  summary = common.summarize_episodes(results)
+  summary.update(task=config['task'], seed=seed,
+                 initial_successes=used_successes, task_kwargs=task_kwargs,
+                 max_episode_steps=limit, per_episode=results)
+  return summary, task_kwargs
+
+
 def evaluate_checkpoint(path, episodes, seed, initial_successes=None,
                         max_episode_steps=None):
   """Runs one checkpoint; returns its summary dict (JSON-ready)."""
@@ -67,24 +90,32 @@ def evaluate_checkpoint(path, episodes, seed, initial_successes=None,
   torch.set_num_threads(ppo.rollout_threads(None, n_envs=1))
   state = common.load_training_state(path)
   config = state['config']
-  task_kwargs, used_successes = _task_kwargs(config, initial_successes)
-  limit = max_episode_steps or config['max_episode_steps']
-  env = common.make_env(config['task'], task_kwargs, limit)
-  if used_successes is None:
-    env.set_curriculum_state(state['rng']['curricula'][0])
   model = ppo.PPO.load(path, device='cpu')
   predict = lambda o: model.predict(o, deterministic=True)[0]
-  results = common.run_episodes(env, predict, episodes, seed=seed)
-  env.close()
-  summary = common.summarize_episodes(results)
-  summary.update(task=config['task'], checkpoint=path, step=state['step'],
-                 seed=seed, initial_successes=used_successes,
-                 task_kwargs=task_kwargs, max_episode_steps=limit,
-                 per_episode=results)
-  return summary, model, config, task_kwargs
+  summary, task_kwargs = _evaluate(
+      config, state['rng']['curricula'][0], predict, episodes, seed,
+      initial_successes, max_episode_steps)
+  summary.update(checkpoint=path, step=state['step'])
+  return summary, predict, config, task_kwargs
 
 
-def save_video(path, model, config, task_kwargs, seed, max_steps=None):
+def evaluate_pretrained(name, episodes, seed, initial_successes=None,
+                        max_episode_steps=None):
+  """Runs a shipped policy (`pretrained:<task>`); as `evaluate_checkpoint`.
+  Without `initial_successes` it runs at the curriculum level its run
+  reached."""
+  from agents import pretrained  # pylint: disable=g-import-not-at-top
+  policy = pretrained.load(name)
+  config = policy.metadata
+  summary, task_kwargs = _evaluate(
+      config, config['curriculum_state'], policy, episodes, seed,
+      initial_successes, max_episode_steps)
+  summary.update(checkpoint=pretrained.PREFIX + policy.task,
+                 step=config['step'])
+  return summary, policy, config, task_kwargs
+
+
+def save_video(path, predict, config, task_kwargs, seed, max_steps=None):
   """The first evaluation episode (same seed) as an MP4."""
   from dexdlo_suite import rendering  # pylint: disable=g-import-not-at-top
   import numpy as np  # pylint: disable=g-import-not-at-top
@@ -94,8 +125,7 @@ def save_video(path, model, config, task_kwargs, seed, max_steps=None):
                       environment_kwargs={'random_state': seed})
   # Same first episode as the evaluation's (its first reset used `seed`).
   dm_env.random_state.set_state(np.random.RandomState(seed).get_state())
-  policy = gym_env.DmEnvPolicy(
-      dm_env, lambda o: model.predict(o, deterministic=True)[0])
+  policy = gym_env.DmEnvPolicy(dm_env, predict)
   info = rendering.render_episode_video(
       dm_env, policy, path, camera='front', width=480, height=480, fps=30,
       shadows=False, max_steps=max_steps)
@@ -132,22 +162,38 @@ def main(argv):
       rendering.select_backend()
     except rendering.RenderBackendError as error:
       sys.exit(f'Error: --video needs offscreen rendering: {error}')
-  from agents import common  # pylint: disable=g-import-not-at-top
+  # pylint: disable=g-import-not-at-top
+  from agents import common
+  from agents import pretrained
+  # pylint: enable=g-import-not-at-top
+  if not _CHECKPOINT.value and not _POLICY.value:
+    sys.exit('Error: give --checkpoint (a checkpoint or training log '
+             'directory) or --policy=pretrained:<task>.')
+  runs = []
   try:
-    paths = [common.resolve_checkpoint(p) for p in _CHECKPOINT.value]
-    for path in paths:
+    for path in _CHECKPOINT.value or ():
+      path = common.resolve_checkpoint(path)
       common.load_training_state(path)
-  except common.UsageError as error:
+      runs.append((evaluate_checkpoint, path))
+    for name in _POLICY.value or ():
+      if not name.startswith(pretrained.PREFIX):
+        raise pretrained.UnknownPolicyError(
+            f'--policy={name!r}: give pretrained:<task>; a checkpoint goes '
+            'in --checkpoint.')
+      pretrained.load(name)
+      runs.append((evaluate_pretrained, name))
+  except (common.UsageError, pretrained.UnknownPolicyError) as error:
     sys.exit(f'Error: {error}')
   summaries = []
-  for index, path in enumerate(paths):
-    summary, model, config, task_kwargs = evaluate_checkpoint(
+  for index, (evaluate, path) in enumerate(runs):
+    summary, predict, config, task_kwargs = evaluate(
         path, _EPISODES.value, _SEED.value, _INITIAL_SUCCESSES.value,
         _MAX_EPISODE_STEPS.value)
     summaries.append(summary)
     if index == 0 and _VIDEO.value:
-      summary['video'] = save_video(_VIDEO.value, model, config, task_kwargs,
-                                    _SEED.value, summary['max_episode_steps'])
+      summary['video'] = save_video(_VIDEO.value, predict, config,
+                                    task_kwargs, _SEED.value,
+                                    summary['max_episode_steps'])
   print(format_table(summaries))
   if _OUTPUT.value:
     os.makedirs(os.path.dirname(os.path.abspath(_OUTPUT.value)),
@@ -177,5 +223,4 @@ def _json_default(value):
 
 
 if __name__ == '__main__':
-  flags.mark_flag_as_required('checkpoint')
   app.run(main)

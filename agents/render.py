@@ -18,6 +18,7 @@ import time
 from absl import app
 from absl import flags
 
+from agents import pretrained
 from dexdlo_suite import rendering
 
 _TASK = flags.DEFINE_string('task', 'grab_right', 'Task name.')
@@ -87,10 +88,19 @@ def _validate_flags(task_names):
   if not 0 < _FPS.value <= 100:
     _usage(f'--fps must be in (0, 100] (control runs at 100 Hz), got '
            f'{_FPS.value:g}.')
-  if (_POLICY.value not in _BUILTIN_POLICIES
-      and not os.path.exists(_POLICY.value)):
+  if _POLICY.value.startswith(pretrained.PREFIX):
+    try:
+      policy = pretrained.load(_POLICY.value)
+    except pretrained.UnknownPolicyError as error:
+      _usage(f'--policy={_POLICY.value!r}: {error}')
+    if policy.task != _TASK.value:
+      _usage(f'--policy={_POLICY.value!r} was trained on {policy.task!r}, '
+             f'not --task={_TASK.value!r}.')
+  elif (_POLICY.value not in _BUILTIN_POLICIES
+        and not os.path.exists(_POLICY.value)):
     _usage(f'--policy={_POLICY.value!r} is neither one of '
-           f'{", ".join(_BUILTIN_POLICIES)} nor an existing checkpoint path.')
+           f'{", ".join(_BUILTIN_POLICIES)}, pretrained:<task>, nor an '
+           'existing checkpoint path.')
 
 
 def make_policy(name, env, seed):
@@ -99,6 +109,9 @@ def make_policy(name, env, seed):
     return rendering.hold_initial_targets(env)
   if name == 'random':
     return rendering.uniform_random_policy(env, seed)
+  if name.startswith(pretrained.PREFIX):
+    from dexdlo_suite import gym_env  # pylint: disable=g-import-not-at-top
+    return gym_env.DmEnvPolicy(env, pretrained.load(name))
   from agents import common  # pylint: disable=g-import-not-at-top
   try:
     return common.policy_from_checkpoint(name, env)

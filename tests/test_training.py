@@ -138,6 +138,62 @@ def test_evaluate_reads_a_checkpoint_and_writes_json(trained, tmp_path):
   assert outputs[0] == outputs[1]  # Deterministic policy, seeded env.
 
 
+def test_evaluation_reports_the_distance_x_moved_toward_g(trained, tmp_path):
+  logdir, _ = trained
+  output = str(tmp_path / 'eval.json')
+  result = _run('agents.evaluate', f'--checkpoint={logdir}', '--episodes=2',
+                '--max_episode_steps=30', f'--output={output}')
+  assert result.returncode == 0, result.stderr[-3000:]
+  assert 'distance moved (m)' in result.stdout
+  with open(output) as file:
+    (summary,) = json.load(file)['results']
+  episodes = summary['per_episode']
+  for episode in episodes:
+    assert episode['distance_moved_m'] == pytest.approx(
+        episode['start_distance_m'] - episode['end_distance_m'])
+  # grab_right's P_2 starts 0.71 m from the palm (tests/test_solvable.py).
+  assert episodes[0]['start_distance_m'] == pytest.approx(0.71, abs=0.02)
+  assert summary['mean_distance_moved_m'] == pytest.approx(
+      np.mean([e['distance_moved_m'] for e in episodes]))
+
+
+def test_a_shipped_policy_acts_as_its_checkpoint(trained, tmp_path):
+  logdir, _ = trained
+  from agents import ppo  # pylint: disable=g-import-not-at-top
+  from agents import pretrained  # pylint: disable=g-import-not-at-top
+  directory = str(tmp_path / 'policies')
+  assert pretrained.export(logdir, directory, source='test') == 'grab_right'
+  assert pretrained.shipped_tasks(directory) == ('grab_right',)
+  size = sum(os.path.getsize(os.path.join(directory, name))
+             for name in os.listdir(directory))
+  assert size < 8e6  # the actor only, float16.
+  policy = pretrained.load('pretrained:grab_right', directory)
+  assert policy.metadata['step'] == 3 * ROLLOUT
+  assert policy.metadata['task_kwargs'] == {}
+  model = ppo.PPO.load(common.resolve_checkpoint(logdir), device='cpu')
+  env = common.make_env('grab_right')
+  observation, _ = env.reset(seed=0)
+  for _ in range(5):
+    expected = model.predict(observation, deterministic=True)[0]
+    np.testing.assert_allclose(policy(observation), expected, atol=0.02)
+    observation, *_ = env.step(expected)
+  env.close()
+  with pytest.raises(pretrained.UnknownPolicyError, match='grab_right'):
+    pretrained.load('pretrained:bend', directory)
+
+
+@pytest.mark.parametrize('module, args', [
+    ('agents.evaluate', ('--policy=pretrained:no_such_task',)),
+    ('agents.render', ('--policy=pretrained:no_such_task',
+                       '--snapshot=/tmp/never.png')),
+])
+def test_an_unknown_shipped_policy_is_refused(module, args):
+  result = _run(module, *args)
+  assert result.returncode != 0
+  assert "No shipped policy for 'no_such_task'; shipped:" in result.stderr
+  assert 'Traceback' not in result.stderr
+
+
 def test_evaluate_initial_successes_is_passed_or_noted(trained, tmp_path):
   logdir, _ = trained
   output = str(tmp_path / 'eval.json')
@@ -333,3 +389,24 @@ def test_vec_env_workers_are_pinned_one_per_core():
   assert type(common.make_vec_env(factory, 1, seed=0)).__name__ == (
       'DummyVecEnv')
   assert os.sched_getaffinity(0) == set(cpus)  # this process: untouched.
+
+
+def _shipped():
+  from agents import pretrained  # pylint: disable=g-import-not-at-top
+  return pretrained.shipped_tasks()
+
+
+@pytest.mark.long
+@pytest.mark.parametrize('task', _shipped())
+def test_each_shipped_policy_keeps_half_its_recorded_success(task):
+  """A physics change that breaks what a shipped policy learned shows here:
+  over 20 deterministic episodes at the evaluation's randomization level it
+  must reach at least half the success rate recorded when it was shipped."""
+  from agents import evaluate  # pylint: disable=g-import-not-at-top
+  from agents import pretrained  # pylint: disable=g-import-not-at-top
+  recorded = pretrained.load(task).metadata['success_rate']
+  summary, *_ = evaluate.evaluate_pretrained(
+      pretrained.PREFIX + task, episodes=20, seed=0,
+      initial_successes=pretrained.load(task).metadata[
+          'eval_initial_successes'])
+  assert summary['success_rate'] >= 0.5 * recorded

@@ -1,0 +1,155 @@
+r"""Shipped policies: the actor of a trained PPO run, without torch.
+
+  python -m agents.pretrained --checkpoint=runs/grab_right/seed_0 \
+      --eval_json=docs/results/grab_right/eval.json
+
+writes `assets/policies/grab_right.npz` (the actor's weights, float16: the
+paper's 1024-512-128 ReLU MLP and its 20 action means, about 4 MB) and
+`assets/policies/grab_right.json` (the task, its kwargs, the training step,
+the curriculum level reached, the success rate the evaluation recorded, and
+where the run came from). `agents.evaluate --policy=pretrained:grab_right`
+and `agents.render --policy=pretrained:grab_right` run it: the policy's
+deterministic action (the Gaussian's mean, clipped to [-1, 1], as SB3's
+`predict(deterministic=True)`), computed with NumPy in float32.
+"""
+
+import json
+import os
+import sys
+
+from absl import app
+from absl import flags
+import numpy as np
+
+PREFIX = 'pretrained:'
+_LAYERS = ('mlp_extractor.policy_net.0', 'mlp_extractor.policy_net.2',
+           'mlp_extractor.policy_net.4', 'action_net')
+
+
+def policy_dir():
+  """Where the shipped policies are: `assets/policies` of a checkout, or
+  the installed package's copy of it."""
+  here = os.path.dirname(os.path.abspath(__file__))
+  checkout = os.path.join(os.path.dirname(here), 'assets', 'policies')
+  if os.path.isdir(checkout):
+    return checkout
+  import dexdlo_suite  # pylint: disable=g-import-not-at-top
+  return os.path.join(os.path.dirname(dexdlo_suite.__file__), 'assets',
+                      'policies')
+
+
+def shipped_tasks(directory=None):
+  """The tasks that have a shipped policy, sorted."""
+  directory = directory or policy_dir()
+  if not os.path.isdir(directory):
+    return ()
+  return tuple(sorted(name[:-len('.json')] for name in os.listdir(directory)
+                      if name.endswith('.json')))
+
+
+class UnknownPolicyError(ValueError):
+  """A `pretrained:<task>` that names no shipped policy."""
+
+
+class PretrainedPolicy:
+  """Maps a stacked observation (the Gymnasium adapter's) to the actor's
+  deterministic action in [-1, 1]."""
+
+  def __init__(self, weights, metadata):
+    self._layers = [(np.asarray(weights[f'{name}.weight'], np.float32),
+                     np.asarray(weights[f'{name}.bias'], np.float32))
+                    for name in _LAYERS]
+    self.metadata = dict(metadata)
+
+  @property
+  def task(self):
+    return self.metadata['task']
+
+  def __call__(self, observation):
+    hidden = np.asarray(observation, np.float32)
+    for weight, bias in self._layers[:-1]:
+      hidden = np.maximum(hidden @ weight.T + bias, 0.0)
+    weight, bias = self._layers[-1]
+    return np.clip(hidden @ weight.T + bias, -1.0, 1.0)
+
+
+def load(name, directory=None):
+  """The shipped policy `name` (a task name, or `pretrained:<task>`)."""
+  directory = directory or policy_dir()
+  task = name[len(PREFIX):] if name.startswith(PREFIX) else name
+  available = shipped_tasks(directory)
+  if task not in available:
+    raise UnknownPolicyError(
+        f'No shipped policy for {task!r}; shipped: '
+        f'{", ".join(PREFIX + t for t in available) or "none"}.')
+  with open(os.path.join(directory, f'{task}.json')) as file:
+    metadata = json.load(file)
+  with np.load(os.path.join(directory, f'{task}.npz')) as weights:
+    return PretrainedPolicy(dict(weights), metadata)
+
+
+def export(checkpoint, directory, eval_json=None, source=None):
+  """Writes `<task>.npz` and `<task>.json` for a training checkpoint (a zip
+  or a log directory); returns the task. `eval_json`: an `agents.evaluate`
+  output whose first result's success rate is recorded; `source`: free text
+  (the command and commit the run came from)."""
+  # pylint: disable=g-import-not-at-top
+  from agents import common
+  from agents import ppo
+  # pylint: enable=g-import-not-at-top
+  path = common.resolve_checkpoint(checkpoint)
+  state = common.load_training_state(path)
+  config = state['config']
+  model = ppo.PPO.load(path, device='cpu')
+  parameters = model.policy.state_dict()
+  weights = {f'{name}.{kind}': parameters[f'{name}.{kind}'].numpy().astype(
+      np.float16) for name in _LAYERS for kind in ('weight', 'bias')}
+  curricula = state['rng'].get('curricula') or [None]
+  metadata = dict(
+      task=config['task'], task_kwargs=config['task_kwargs'],
+      max_episode_steps=config['max_episode_steps'], step=state['step'],
+      curriculum_state=curricula[0], source=source)
+  if eval_json:
+    with open(eval_json) as file:
+      result = json.load(file)['results'][0]
+    metadata.update(success_rate=result['success_rate'],
+                    eval_episodes=result['episodes'],
+                    eval_initial_successes=result['initial_successes'])
+  os.makedirs(directory, exist_ok=True)
+  task = config['task']
+  np.savez_compressed(os.path.join(directory, f'{task}.npz'), **weights)
+  with open(os.path.join(directory, f'{task}.json'), 'w') as file:
+    json.dump(metadata, file, indent=2)
+  return task
+
+
+def main(argv):
+  if len(argv) > 1:
+    sys.exit(f'Unexpected arguments {argv[1:]}.')
+  from agents import common  # pylint: disable=g-import-not-at-top
+  values = flags.FLAGS
+  directory = values.output_dir or policy_dir()
+  try:
+    task = export(values.checkpoint, directory, values.eval_json,
+                  values.source)
+  except (common.UsageError, OSError, KeyError) as error:
+    sys.exit(f'Error: {error}')
+  print(f'Shipped {PREFIX}{task} in {directory}')
+
+
+def _define_flags():
+  """The binary's flags (defined only when it runs, so that evaluate and
+  render can import this module beside their own --checkpoint)."""
+  flags.DEFINE_string('checkpoint', None, 'Checkpoint zip or training log '
+                      'directory (its newest).', required=True)
+  flags.DEFINE_string('output_dir', None, 'Where to write <task>.npz and '
+                      '<task>.json (default: assets/policies).')
+  flags.DEFINE_string('eval_json', None, 'agents.evaluate JSON whose '
+                      'success rate the policy records.')
+  flags.DEFINE_string('source', None, 'The command and commit the run came '
+                      'from, recorded as given.')
+
+
+if __name__ == '__main__':
+  _define_flags()
+  app.run(main)
