@@ -25,6 +25,9 @@ import math
 import os
 import pickle
 import re
+import subprocess
+import sys
+import time
 import zipfile
 
 import numpy as np
@@ -317,6 +320,40 @@ def _fsync_dir(path):
 
 
 # --- Metrics CSV. ---
+
+
+INVOCATIONS_JSONL = 'invocations.jsonl'
+
+
+def source_commit():
+  """(commit, dirty) of the checkout this code runs from, or (None, None)
+  outside a git checkout."""
+  here = os.path.dirname(os.path.abspath(__file__))
+  try:
+    commit = subprocess.run(['git', 'rev-parse', 'HEAD'], cwd=here,
+                            capture_output=True, text=True, timeout=10,
+                            check=True).stdout.strip()
+    status = subprocess.run(['git', 'status', '--porcelain',
+                             '--untracked-files=no'], cwd=here,
+                            capture_output=True, text=True, timeout=10,
+                            check=True).stdout
+  except (OSError, subprocess.SubprocessError):
+    return None, None
+  return commit, bool(status.strip())
+
+
+def record_invocation(logdir, start_step):
+  """Appends this process's command line, source commit and start step to
+  the run's `invocations.jsonl`: a resumed run lists every command and
+  commit that made it."""
+  commit, dirty = source_commit()
+  main = getattr(sys.modules.get('__main__'), '__spec__', None)
+  program = ['python', '-m', main.name] if main else ['python', sys.argv[0]]
+  line = dict(command=program + sys.argv[1:],
+              commit=commit, dirty=dirty, start_step=int(start_step),
+              time=time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime()))
+  with open(os.path.join(logdir, INVOCATIONS_JSONL), 'a') as file:
+    file.write(json.dumps(line) + '\n')
 
 
 def read_metrics(path):

@@ -178,6 +178,8 @@ class Trainer:
     with open(os.path.join(self.logdir, common.CONFIG_JSON), 'w') as file:
       json.dump({k: v for k, v in config.items()}, file, indent=2,
                 sort_keys=True)
+    common.record_invocation(self.logdir, 0 if self.state is None
+                             else self.state['step'])
     self.model.set_logger(sb3_logger.Logger(folder=None, output_formats=[]))
     self.writer = tensorboard.SummaryWriter(
         os.path.join(self.logdir, 'tensorboard'), purge_step=purge_step)

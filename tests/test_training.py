@@ -138,6 +138,16 @@ def test_evaluate_reads_a_checkpoint_and_writes_json(trained, tmp_path):
   assert outputs[0] == outputs[1]  # Deterministic policy, seeded env.
 
 
+def test_a_run_records_its_command_and_commit(trained):
+  logdir, _ = trained
+  with open(os.path.join(logdir, common.INVOCATIONS_JSONL)) as file:
+    (line,) = [json.loads(text) for text in file]
+  assert line['command'][:4] == ['python', '-m', 'agents.train', FAST[0]]
+  assert line['start_step'] == 0
+  commit, _ = common.source_commit()
+  assert line['commit'] == commit and len(commit) == 40
+
+
 def test_evaluation_reports_the_distance_x_moved_toward_g(trained, tmp_path):
   logdir, _ = trained
   output = str(tmp_path / 'eval.json')
