@@ -9,9 +9,10 @@ here and is the same for every task (paper Sec. "DexDLO Framework").
 Conventions (the paper is silent on these; see README "Definitions"):
 - G is fixed for the episode, drawn at reset.
 - The DLO starts straight along +y (P_0 on the hand's right-hand side, -y),
-  10 cm above the palm, positioned so that `TaskConfig.placement_keypoint`
-  sits there; positions are taken with the hand at its default base, and the
-  hand's base offset (randomization) then moves the hand, not the DLO.
+  10 cm above the upper palm (`upper_palm_position`), positioned so that
+  `TaskConfig.placement_keypoint` sits there; positions are taken with the
+  hand at its default base, and the hand's base offset (randomization) then
+  moves the hand, not the DLO.
 - Action: 20 joint targets. Each target is clipped to its actuator's control
   range, then to within 0.4 rad of the target sent at the previous control
   step (the previous *executed* target; at reset, the initial target).
@@ -113,7 +114,7 @@ class TaskConfig:
   success_distance: float  # d, m.
   floor_height: float  # m, world z.
   stiffness_type: str  # key of dlo.STIFFNESS.
-  placement_keypoint: int  # the keypoint placed 10 cm above the palm.
+  placement_keypoint: int  # the keypoint placed 10 cm above the upper palm.
   anchored_end: Optional[str] = None  # see dlo.ANCHORED_ENDS.
   episode_steps: int = EPISODE_STEPS
   # Whether a step counts towards success only in the controlled state

@@ -1,7 +1,7 @@
 """DLO grabbing, from the right and from the left (paper Sec. "DLO Grabbing").
 
-The DLO starts straight across the hand, 10 cm above the palm, P_0 on the
-hand's right-hand side and P_24 on its left, and falls freely. The hand must
+The DLO starts straight across the hand, 10 cm above the upper palm, P_0 on
+the hand's right-hand side and P_24 on its left, and falls freely. The hand must
 bring X into the palm: X = P_2 (grab right: the DLO slides from right to
 left) or X = P_22 (grab left).
 """
