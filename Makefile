@@ -12,7 +12,7 @@ export MUJOCO_GL
 TASK ?= grab_right
 DEMO_DIR ?= runs/demo
 
-.PHONY: setup test test-long demo benchmark clean
+.PHONY: setup test test-long demo benchmark train results clean
 
 $(VENV)/.installed: setup.py dexdlo_suite/_contact.c
 	$(PYTHON) -m venv $(VENV)
@@ -36,6 +36,24 @@ demo: setup
 	$(PY) -m agents.train --task=$(TASK) --total_steps=20000 --eval_episodes=2 --logdir=$(DEMO_DIR) --resume
 	$(PY) -m agents.evaluate --checkpoint=$(DEMO_DIR) --episodes=5 --output=$(DEMO_DIR)/eval.json --video=$(DEMO_DIR)/eval.mp4
 	@echo "Training curves: $(DEMO_DIR)/curves.png  Video: $(DEMO_DIR)/eval.mp4  Table: $(DEMO_DIR)/eval.json"
+
+# The paper's training run of one task and seed (1e6 steps, evaluated every
+# 1e4 on 10 episodes), resumable: run the same command again after a kill.
+SEED ?= 0
+RUNS ?= runs
+LOGDIR ?= $(RUNS)/$(TASK)/seed_$(SEED)
+train: setup
+	$(PY) -m agents.train --task=$(TASK) --seed=$(SEED) --eval_every=10000 --eval_episodes=10 --checkpoint_every=20000 --logdir=$(LOGDIR) --resume
+
+# A finished (or stopped) run's results, as committed under docs/results:
+# 100 deterministic episodes at the curriculum level the run reached, 100 at
+# full randomization, the curves, the metrics and the commands that made it.
+RESULTS ?= docs/results/$(TASK)
+results: setup
+	mkdir -p $(RESULTS)
+	$(PY) -m agents.evaluate --checkpoint=$(LOGDIR) --episodes=100 --output=$(RESULTS)/eval.json
+	$(PY) -m agents.evaluate --checkpoint=$(LOGDIR) --episodes=100 --initial_successes=1000 --output=$(RESULTS)/eval_full_randomization.json
+	cp $(LOGDIR)/metrics.csv $(LOGDIR)/curves.png $(LOGDIR)/invocations.jsonl $(RESULTS)/
 
 benchmark: setup
 	$(PY) -m agents.benchmark
