@@ -13,6 +13,7 @@ tests assert the thresholds of the issue on the settings as shipped.
 import dataclasses
 
 import numpy as np
+import poses
 import pytest
 
 from dexdlo_suite import props
@@ -136,14 +137,6 @@ def _target(env, fractions):
   return target
 
 
-# A hook: index to little finger flexed at the knuckle and curled (J3 and
-# J0 at about 1.2 rad), thumb open; the DLO, dropped onto the upper palm,
-# comes to rest in the curled fingers.
-HOOK_FRACTIONS = {f'rh_A_{finger}J{joint}': fraction
-                  for finger in ('FF', 'MF', 'RF', 'LF')
-                  for joint, fraction in ((3, 0.8), (0, 0.38))}
-
-
 def _rest_action(env):
   """The initial (open) targets: the hand holds its starting pose."""
   spec = env.action_spec()
@@ -178,7 +171,7 @@ def measure_fall_onto_hand(seconds=SETTLE_SECONDS + REST_WINDOW,
   env.reset()
   if configure:
     configure(env.physics)
-  action = _target(env, HOOK_FRACTIONS)
+  action = poses.target(env, poses.HOOK)
   worst_gap = 0.0
   keypoints = []
   for _ in range(_steps(seconds)):

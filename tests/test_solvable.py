@@ -11,6 +11,7 @@ the paper reports (see the task modules).
 """
 
 import numpy as np
+import poses
 import pytest
 
 from dexdlo_suite import rewards
@@ -19,14 +20,10 @@ from dexdlo_suite.hands import shadow_hand_constants as hand_consts
 from dexdlo_suite.tasks import grab
 from dexdlo_suite.tasks import pull
 
-# The oracle's hand poses, joint targets by actuator (rad; unnamed: 0,
-# clipped into range). A hook: the four fingers flexed at the knuckle and
-# curled, the thumb open; the DLO rests in the curled fingers.
-HOOK = {name: 1.2 for name in hand_consts.ACTUATOR_NAMES
-        if name[-2:] in ('J3', 'J0') and 'TH' not in name}
-# For bend: the hook with the thumb and index finger closed into a ring that
-# the sliding DLO threads (the controlled state), found by a search over
-# random thumb and index poses.
+# The oracle's hand poses (`poses`). For bend: the hook with the thumb and
+# index finger closed into a ring that the sliding DLO threads (the
+# controlled state), found by a search over random thumb and index poses.
+HOOK = poses.HOOK
 RING = dict(HOOK, rh_A_THJ5=0.09, rh_A_THJ4=1.14, rh_A_THJ3=0.13,
             rh_A_THJ2=-0.69, rh_A_THJ1=1.31, rh_A_FFJ4=-0.33,
             rh_A_FFJ3=1.08, rh_A_FFJ0=0.55)
@@ -43,20 +40,12 @@ ORACLES = {
 PAPER_DISTANCES = {'grab_right': 0.6, 'grab_left': 0.35, 'pull': 0.3}
 
 
-def _pose(env, joint_targets):
-  spec = env.action_spec()
-  target = np.zeros(hand_consts.NUM_ACTUATORS)
-  for name, value in joint_targets.items():
-    target[hand_consts.ACTUATOR_NAMES.index(name)] = value
-  return np.clip(target, spec.minimum, spec.maximum)
-
-
 def _oracle_episode(task_name):
   joint_targets, force, kwargs = ORACLES[task_name]
   env = suite.load('dexdlo', task_name,
                    task_kwargs=dict(randomize=False, **kwargs),
                    environment_kwargs={'random_state': 0})
-  task, action = env.task, _pose(env, joint_targets)
+  task, action = env.task, poses.target(env, joint_targets)
   timestep = env.reset()
   physics = env.physics
   capsule = task.dlo.capsules[task.config.controlled_keypoint]
@@ -143,7 +132,7 @@ def test_thumb_and_index_poses_reach_the_controlled_state():
   low, high = spec.minimum, spec.maximum
   names = hand_consts.ACTUATOR_NAMES
   joints = [i for i, name in enumerate(names) if 'TH' in name or 'FF' in name]
-  rest = _pose(env, {})
+  rest = poses.target(env, {})
   rng = np.random.default_rng(0)
   reached = 0
   for _ in range(6):
@@ -168,7 +157,7 @@ def test_the_zero_action_does_not_solve_any_task():
     env = suite.load('dexdlo', task_name,
                      environment_kwargs={'random_state': 0})
     timestep = env.reset()
-    action = _pose(env, {})
+    action = poses.target(env, {})
     while not timestep.last():
       timestep = env.step(action)
     assert not env.task.success, task_name
@@ -203,7 +192,7 @@ def test_zero_and_random_policies_rarely_succeed(task_name, policy,
   for _ in range(10):
     timestep = env.reset()
     while not timestep.last():
-      action = (_pose(env, {}) if policy == 'zero'
+      action = (poses.target(env, {}) if policy == 'zero'
                 else rng.uniform(spec.minimum, spec.maximum))
       timestep = env.step(action)
     successes += env.task.success

@@ -9,6 +9,7 @@ from dm_control import composer
 from dm_control import mjcf
 from dm_env import specs
 import numpy as np
+import poses
 import pytest
 
 from dexdlo_suite import suite
@@ -479,11 +480,7 @@ class TestContactStatesOnTheHand:
   def test_dlo_at_rest_in_the_hooked_fingers_is_neither_state(self):
     env = _load('grab_right')
     env.reset()
-    hook = np.clip(np.zeros(20), env.action_spec().minimum,
-                   env.action_spec().maximum)
-    for i, name in enumerate(hand_consts.ACTUATOR_NAMES):
-      if name[-2:] in ('J3', 'J0') and 'TH' not in name:
-        hook[i] = 1.2
+    hook = poses.target(env, poses.HOOK)
     for _ in range(100):
       assert not env.step(hook).last()
     state = env.task.step_state
