@@ -1,9 +1,13 @@
 """Gymnasium adapter: the DexDLO composer tasks as `gymnasium.Env`s.
 
   import gymnasium
-  import dexdlo_suite.gym_env  # registers the ids below
+  import dexdlo_suite  # registers the ids: dexdlo_suite.gym_id(task name)
+  gymnasium.register_envs(dexdlo_suite)
   env = gymnasium.make('dexdlo_suite/GrabRight-v0')
   obs, info = env.reset(seed=0)
+
+The ids' entry point is `make_env` here, named by a string, so that
+`import dexdlo_suite` does not import this module (nor Shimmy).
 
 Layers, inside out:
 1. `suite.load(...)`: the composer environment (dict observation, native
@@ -39,30 +43,20 @@ from gymnasium import spaces
 import numpy as np
 import shimmy
 
+import dexdlo_suite
 from dexdlo_suite import randomization
 from dexdlo_suite import suite
 from dexdlo_suite.tasks import base as tasks_base
 
 FRAME_STACK = 4  # frames O_t .. O_{t-3} (paper Sec. "DexDLO Framework").
 
-# Gymnasium id (without the namespace) -> suite task name.
-GYM_IDS = {
-    'GrabRight-v0': 'grab_right',
-    'GrabLeft-v0': 'grab_left',
-    'Pull-v0': 'pull',
-    'EndTipControl-v0': 'end_tip_control',
-    'Bend-v0': 'bend',
-}
-NAMESPACE = 'dexdlo_suite'
-
-
 def gym_id(task_name):
-  """The registered Gymnasium id of a suite task name."""
-  for env_id, name in GYM_IDS.items():
-    if name == task_name:
-      return f'{NAMESPACE}/{env_id}'
-  raise ValueError(f'Unknown task {task_name!r}; valid tasks are '
-                   f'{", ".join(suite.TASK_NAMES)}.')
+  """The registered Gymnasium id of a suite task name (`dexdlo_suite.gym_id`,
+  which `import dexdlo_suite` registers), checked against the suite."""
+  if task_name not in suite.TASK_NAMES:
+    raise ValueError(f'Unknown task {task_name!r}; valid tasks are '
+                     f'{", ".join(suite.TASK_NAMES)}.')
+  return dexdlo_suite.gym_id(task_name)
 
 
 # --- Pure pieces, shared by the Gymnasium env and the dm_env policy. ---
@@ -315,16 +309,3 @@ class DmEnvPolicy:
     stacked = (self._stack.reset(frame) if timestep.first()
                else self._stack.push(frame))
     return to_native_action(self._predict(stacked), self._low, self._high)
-
-
-def register_envs():
-  """Registers the five tasks' Gymnasium ids (idempotent)."""
-  for env_id, task_name in GYM_IDS.items():
-    full_id = f'{NAMESPACE}/{env_id}'
-    if full_id in gymnasium.registry:
-      continue
-    gymnasium.register(id=full_id, entry_point=make_env,
-                       kwargs={'task': task_name})
-
-
-register_envs()

@@ -12,7 +12,10 @@ reads `MUJOCO_GL` once, when it is first imported, so a program calls
   info = rendering.render_episode_video(env, policy, 'grab_right.mp4')
 
 This module imports neither mujoco nor dm_control itself, so importing it
-never fixes the backend.
+never fixes the backend. `import dexdlo_suite` has already made a first,
+cheap choice when MUJOCO_GL was unset and there is no display (the package
+doc); `select_backend` still checks it with a real context, and may replace
+it, because the user did not choose it.
 
 What a frame shows: the goal G (the task's green goal marker), the
 controlled keypoint X (its capsule recoloured), and, with `overlay`, the
@@ -27,7 +30,9 @@ import sys
 
 import numpy as np
 
-BACKENDS = ('egl', 'osmesa')  # Tried in this order when MUJOCO_GL is unset.
+import dexdlo_suite
+
+BACKENDS = dexdlo_suite.GL_BACKENDS  # Tried in this order.
 # The Debian packages that provide each backend's libraries.
 DEBIAN_PACKAGES = {
     'egl': 'libegl1 libopengl0 libgl1-mesa-dri',
@@ -71,7 +76,12 @@ def backend_error_message(attempts):
 def probe_backend(name):
   """Whether an OpenGL context of backend `name` can be made: returns
   (True, '') or (False, reason). Runs in a subprocess, because a process
-  fixes its backend when it first imports mujoco."""
+  fixes its backend when it first imports mujoco; a backend whose library
+  does not load (the package's check) fails without one."""
+  if name in dexdlo_suite.GL_LIBRARIES:
+    missing = dexdlo_suite.gl_library_error(name)
+    if missing:
+      return False, missing
   env = dict(os.environ, MUJOCO_GL=name)
   env.pop('PYOPENGL_PLATFORM', None)  # mujoco sets it from MUJOCO_GL.
   try:
@@ -89,8 +99,11 @@ def probe_backend(name):
 def select_backend(candidates=BACKENDS):
   """Sets MUJOCO_GL to a working offscreen backend and returns its name.
 
-  An existing MUJOCO_GL is honoured (and checked); otherwise the
-  `candidates` are tried in order. Must run before mujoco is imported.
+  A MUJOCO_GL the user set is honoured (and checked); otherwise the
+  `candidates` are tried in order. The value `import dexdlo_suite` chose
+  when MUJOCO_GL was unset (the package doc) is a first guess, not the
+  user's: it is replaced like an unset one while mujoco is not imported.
+  Must run before mujoco is imported.
 
   Raises:
     RenderBackendError: no backend works; the message names the Debian
@@ -99,9 +112,10 @@ def select_backend(candidates=BACKENDS):
       the backend can no longer be chosen.
   """
   requested = os.environ.get('MUJOCO_GL')
-  if requested:
-    candidates = (requested,)
-  elif 'mujoco' in sys.modules:
+  imported = 'mujoco' in sys.modules
+  if requested and (requested != dexdlo_suite.AUTO_GL_BACKEND or imported):
+    candidates = (requested,)  # The user's, or one mujoco has already read.
+  elif imported:
     raise RuntimeError(
         'select_backend() must run before mujoco is imported (MuJoCo reads '
         'MUJOCO_GL once, at import); or set MUJOCO_GL=egl or '

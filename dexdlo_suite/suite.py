@@ -10,11 +10,11 @@ import collections.abc  # pylint: disable=unused-import
 
 from dm_control.utils import containers
 
-from dexdlo_suite import environment as _environment
-from dexdlo_suite.tasks import bend as _bend
-from dexdlo_suite.tasks import end_tip_control as _end_tip_control
-from dexdlo_suite.tasks import grab as _grab
-from dexdlo_suite.tasks import pull as _pull
+# The task modules and `environment` are imported by the factories and by
+# `load`, not here: `import dexdlo_suite` reads TASK_NAMES to register the
+# Gymnasium ids, and must not import MuJoCo, which fixes its GL backend
+# (MUJOCO_GL) when first imported.
+# pylint: disable=g-import-not-at-top
 
 DOMAIN = 'dexdlo'
 
@@ -24,28 +24,33 @@ _REGISTRY = containers.TaggedTasks()
 
 @_REGISTRY.add('grab')
 def grab_right(**kwargs):
-  return _grab.Grab(_grab.grab_config(_grab.RIGHT_KEYPOINT), **kwargs)
+  from dexdlo_suite.tasks import grab
+  return grab.Grab(grab.grab_config(grab.RIGHT_KEYPOINT), **kwargs)
 
 
 @_REGISTRY.add('grab')
 def grab_left(**kwargs):
-  return _grab.Grab(_grab.grab_config(_grab.LEFT_KEYPOINT), **kwargs)
+  from dexdlo_suite.tasks import grab
+  return grab.Grab(grab.grab_config(grab.LEFT_KEYPOINT), **kwargs)
 
 
 @_REGISTRY.add('pull')
 def pull(**kwargs):
-  return _pull.Pull(_pull.pull_config(), **kwargs)
+  from dexdlo_suite.tasks import pull as pull_task
+  return pull_task.Pull(pull_task.pull_config(), **kwargs)
 
 
 @_REGISTRY.add('anchored')
 def end_tip_control(**kwargs):
-  return _end_tip_control.EndTipControl(
-      _end_tip_control.end_tip_control_config(), **kwargs)
+  from dexdlo_suite.tasks import end_tip_control as end_tip_control_task
+  return end_tip_control_task.EndTipControl(
+      end_tip_control_task.end_tip_control_config(), **kwargs)
 
 
 @_REGISTRY.add('anchored')
 def bend(**kwargs):
-  return _bend.Bend(_bend.bend_config(), **kwargs)
+  from dexdlo_suite.tasks import bend as bend_task
+  return bend_task.Bend(bend_task.bend_config(), **kwargs)
 
 
 TASK_NAMES = tuple(_REGISTRY)
@@ -89,7 +94,8 @@ def load(domain, task, task_kwargs=None, environment_kwargs=None):
   if task not in _REGISTRY:
     raise ValueError(f'Unknown task {task!r} in domain {DOMAIN!r}; valid '
                      f'tasks are {", ".join(TASK_NAMES)}.')
+  from dexdlo_suite import environment
   task_instance = _REGISTRY[task](**(task_kwargs or {}))
   kwargs = dict(_ENVIRONMENT_DEFAULTS)
   kwargs.update(environment_kwargs or {})
-  return _environment.Environment(task_instance, **kwargs)
+  return environment.Environment(task_instance, **kwargs)
