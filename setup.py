@@ -9,18 +9,35 @@ wheel; an unpinned torch pulls a multi-GB CUDA build.
 optional: without a C compiler the install goes on and the test runs in NumPy
 (the same answers, about 0.1 ms slower per control step, and a warning).
 -ffp-contract=off: no fused multiply-adds, so every platform rounds alike.
+
+The binaries in agents/ are installed as the package `dexdlo_suite_agents`
+(a name that cannot collide with another project's `agents`) and as console
+scripts; in a checkout, `python -m agents.train` etc. run the same code.
 """
 
 import setuptools
+
+AGENTS_PACKAGE = 'dexdlo_suite_agents'
+# Console script -> agents module; each module's `run()` calls absl's app.run.
+CONSOLE_SCRIPTS = {
+    'dexdlo-train': 'train',
+    'dexdlo-evaluate': 'evaluate',
+    'dexdlo-render': 'render',
+    'dexdlo-plot': 'plot',
+    'dexdlo-benchmark': 'benchmark',
+}
 
 setuptools.setup(
     name='dexdlo_suite',
     version='0.1.0',
     description='DexDLO: goal-conditioned dexterous manipulation of '
                 'deformable linear objects, as a dm_control composer suite.',
-    packages=setuptools.find_packages(include=['dexdlo_suite*', 'agents*'])
-    + ['dexdlo_suite.assets'],
-    package_dir={'dexdlo_suite.assets': 'assets'},
+    packages=setuptools.find_packages(include=['dexdlo_suite*'])
+    + ['dexdlo_suite.assets', AGENTS_PACKAGE],
+    package_dir={'dexdlo_suite.assets': 'assets', AGENTS_PACKAGE: 'agents'},
+    entry_points={'console_scripts': [
+        f'{script} = {AGENTS_PACKAGE}.{module}:run'
+        for script, module in CONSOLE_SCRIPTS.items()]},
     package_data={'dexdlo_suite.assets': ['*.xml', 'policies/*.npz',
                                           'policies/*.json']},
     ext_modules=[setuptools.Extension(

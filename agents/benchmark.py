@@ -289,6 +289,10 @@ _MEMORY_SCRIPT = """
 import json, sys
 import numpy as np
 from dexdlo_suite import suite
+# suite.load imports these (and MuJoCo) at the first load; they count as
+# imports here, not as the environment's memory.
+from dexdlo_suite import environment
+from dexdlo_suite.tasks import bend, end_tip_control, grab, pull
 def high_water_kb():
   with open('/proc/self/status') as status:
     for line in status:
@@ -398,10 +402,12 @@ def constant_work_substeps(task_name, seed, blocks=40, block=25):
   return max(1, round(task_seconds / reference_seconds))
 
 
+_PACKAGE_PARENT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 _COMPUTE_SCRIPT = """
-import os, sys, time
+import importlib, os, sys, time
 import numpy as np
-from agents import benchmark
+sys.path.insert(0, sys.argv[6])
+benchmark = importlib.import_module(sys.argv[5] + '.benchmark')
 task, seed, cpu, seconds = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
 os.sched_setaffinity(0, {cpu})
 env = benchmark.ConstantWorkEnv(task, seed)
@@ -421,9 +427,11 @@ def _compute_rates(task_name, seed, cpus, seconds):
   """Steps/s of `ConstantWorkEnv`, one fresh process per core in `cpus`, all
   started together once every one is built (no pipes while they run)."""
   processes = [subprocess.Popen(
+      # This package, by the name and from the folder it was imported as:
+      # `agents` in a checkout, `dexdlo_suite_agents` installed.
       [sys.executable, '-c', _COMPUTE_SCRIPT, task_name, str(seed), str(cpu),
-       str(seconds)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-      text=True, env=dict(os.environ)) for cpu in cpus]
+       str(seconds), __package__, _PACKAGE_PARENT], stdin=subprocess.PIPE,
+      stdout=subprocess.PIPE, text=True, env=dict(os.environ)) for cpu in cpus]
   try:
     for process in processes:
       if process.stdout.readline().strip() != 'ready':
@@ -450,7 +458,7 @@ def measure_machine(task_name, seed, seconds=4.0, rounds=3, repeats=2000):
     the ceiling for 2 workers before any pipe or lockstep wait.
   """
   # pylint: disable=g-import-not-at-top
-  from agents import common
+  from . import common
   # pylint: enable=g-import-not-at-top
   env = ConstantWorkEnv(task_name, seed)
   action = np.zeros(env.action_space.shape, np.float32)
@@ -528,7 +536,7 @@ def measure_vec(task_name, seed, sizes, steps, rounds, reference=False,
   """
   # pylint: disable=g-import-not-at-top
   from stable_baselines3.common import vec_env
-  from agents import common
+  from . import common
   # pylint: enable=g-import-not-at-top
   cls = (common.pinned_subproc_vec_env() if pin_workers
          else vec_env.SubprocVecEnv)
@@ -582,7 +590,7 @@ def measure_ppo(task_name, seed, env_steps_per_s):
   from stable_baselines3.common import callbacks
   from stable_baselines3.common import vec_env
   import torch
-  from agents import ppo
+  from . import ppo
   # pylint: enable=g-import-not-at-top
   rollout_threads = ppo.rollout_threads(_TORCH_THREADS.value, n_envs=1)
   update_threads = ppo.update_threads(_UPDATE_THREADS.value)
@@ -747,5 +755,13 @@ def main(argv):
     print(f'Wrote {_OUTPUT.value}')
 
 
-if __name__ == '__main__':
+def run():
+  """The `dexdlo-benchmark` console script (setup.py) and `python -m
+  agents.benchmark`."""
+  from . import use_module_help  # pylint: disable=g-import-not-at-top
+  use_module_help(__name__)
   app.run(main)
+
+
+if __name__ == '__main__':
+  run()

@@ -395,7 +395,7 @@ def policy_from_checkpoint(path, dm_env):
   """A `TimeStep -> joint targets` callable running a PPO checkpoint on a
   DexDLO composer environment (deterministic actions, the adapter's frame
   stack and action scaling). `path`: a checkpoint file or a log directory."""
-  from agents import ppo  # pylint: disable=g-import-not-at-top
+  from . import ppo  # pylint: disable=g-import-not-at-top
   model = ppo.PPO.load(resolve_checkpoint(path), device='cpu')
   return gym_env.DmEnvPolicy(
       dm_env, lambda o: model.predict(o, deterministic=True)[0])

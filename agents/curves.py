@@ -17,7 +17,7 @@ REWARD_COLOR = 'tab:red'  # paper: red is the mean reward per episode.
 def aligned(logdirs, column):
   """(steps, values[run, step]) on the steps every run logged."""
   import numpy as np  # pylint: disable=g-import-not-at-top
-  from agents import common  # pylint: disable=g-import-not-at-top
+  from . import common  # pylint: disable=g-import-not-at-top
   runs = []
   for logdir in logdirs:
     path = os.path.join(logdir, common.METRICS_CSV)

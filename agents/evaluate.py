@@ -222,5 +222,12 @@ def _json_default(value):
     return str(value)
 
 
+def run():
+  """The `dexdlo-evaluate` console script (setup.py)."""
+  from . import use_module_help  # pylint: disable=g-import-not-at-top
+  use_module_help(__name__)
+  app.run(main)
+
+
 if __name__ == '__main__':
   app.run(main)

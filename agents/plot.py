@@ -26,8 +26,8 @@ _TITLE = flags.DEFINE_string('title', None, 'Figure title.')
 def main(argv):
   if len(argv) > 1:
     sys.exit(f'Unexpected arguments {argv[1:]}.')
-  from agents import common  # pylint: disable=g-import-not-at-top
-  from agents import curves  # pylint: disable=g-import-not-at-top
+  from . import common  # pylint: disable=g-import-not-at-top
+  from . import curves  # pylint: disable=g-import-not-at-top
   output = _OUTPUT.value or os.path.join(_LOGDIRS.value[0], common.CURVES_PNG)
   try:
     print(curves.plot_runs(_LOGDIRS.value, output, _TITLE.value))
@@ -35,6 +35,14 @@ def main(argv):
     sys.exit(f'Error: {error}')
 
 
-if __name__ == '__main__':
+def run():
+  """The `dexdlo-plot` console script (setup.py) and `python -m
+  agents.plot`."""
+  from . import use_module_help  # pylint: disable=g-import-not-at-top
+  use_module_help(__name__)
   flags.mark_flag_as_required('logdirs')
   app.run(main)
+
+
+if __name__ == '__main__':
+  run()

@@ -184,5 +184,12 @@ def main(argv):
     env.close()
 
 
+def run():
+  """The `dexdlo-render` console script (setup.py)."""
+  from . import use_module_help  # pylint: disable=g-import-not-at-top
+  use_module_help(__name__)
+  app.run(main)
+
+
 if __name__ == '__main__':
   app.run(main)

@@ -130,8 +130,8 @@ class Trainer:
     from stable_baselines3.common import logger as sb3_logger
     import torch
     from torch.utils import tensorboard
-    from agents import common
-    from agents import ppo
+    from . import common
+    from . import ppo
     # pylint: enable=g-import-not-at-top
     self._np, self._torch, self._common, self._ppo = np, torch, common, ppo
     torch.set_num_threads(
@@ -318,7 +318,7 @@ class Trainer:
     self.env.close()
     self.eval_env.close()
     if self.config['plot']:
-      from agents import curves  # pylint: disable=g-import-not-at-top
+      from . import curves  # pylint: disable=g-import-not-at-top
       output = os.path.join(self.logdir, self._common.CURVES_PNG)
       curves.plot_runs([self.logdir], output,
                        title=f'{self.config["task"]} (seed {self.config["seed"]})')
@@ -403,7 +403,7 @@ def _callback(trainer):
 
 
 def _config_from_flags():
-  from agents import common  # pylint: disable=g-import-not-at-top
+  from . import common  # pylint: disable=g-import-not-at-top
   task_kwargs = common.parse_task_kwargs(_TASK_KWARGS.value)
   common.check_task(_TASK.value, task_kwargs)
   return dict(
@@ -426,7 +426,7 @@ def main(argv):
   if len(argv) > 1:
     sys.exit(f'Unexpected arguments {argv[1:]}; every option is a --flag '
              f'(see --help).')
-  from agents import common  # pylint: disable=g-import-not-at-top
+  from . import common  # pylint: disable=g-import-not-at-top
   try:
     config = _config_from_flags()
     if (config['ppo_kwargs'].get('batch_size', 64)
@@ -448,7 +448,7 @@ def main(argv):
 
 def _check_device(device):
   import torch  # pylint: disable=g-import-not-at-top
-  from agents import common  # pylint: disable=g-import-not-at-top
+  from . import common  # pylint: disable=g-import-not-at-top
   try:
     torch.device(device if device != 'auto' else 'cpu')
   except RuntimeError as error:
@@ -456,6 +456,14 @@ def _check_device(device):
                             f'(e.g. auto, cpu, cuda): {error}') from None
 
 
-if __name__ == '__main__':
+def run():
+  """The `dexdlo-train` console script (setup.py) and `python -m
+  agents.train`."""
+  from . import use_module_help  # pylint: disable=g-import-not-at-top
+  use_module_help(__name__)
   flags.mark_flag_as_required('task')
   app.run(main)
+
+
+if __name__ == '__main__':
+  run()
