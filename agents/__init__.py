@@ -10,15 +10,6 @@ relatively (`from . import common`), which works under both names.
 
 import sys as _sys
 
-# evaluate.py, render.py and pretrained.py still import their siblings as
-# `from agents import X`. Until they import relatively, the installed package
-# also answers to `agents`, unless another `agents` was imported first.
-# `from agents import X` then loads `dexdlo_suite_agents.X` (the import
-# system names the submodule after the package's __name__), so no module,
-# and no absl flag, is loaded twice. Delete this once no module needs it.
-if __name__ != 'agents':
-  _sys.modules.setdefault('agents', _sys.modules[__name__])
-
 
 def use_module_help(module_name):
   """Makes absl's --help describe `module_name` in a console script.

@@ -64,7 +64,7 @@ def _evaluate(config, curriculum_state, predict, episodes, seed,
               initial_successes, max_episode_steps):
   """Runs `predict` on the task of a training `config`; returns the
   summary dict (JSON-ready) and the task kwargs used."""
-  from agents import common  # pylint: disable=g-import-not-at-top
+  from . import common  # pylint: disable=g-import-not-at-top
   task_kwargs, used_successes = _task_kwargs(config, initial_successes)
   limit = max_episode_steps or config['max_episode_steps']
   env = common.make_env(config['task'], task_kwargs, limit)
@@ -83,8 +83,8 @@ def evaluate_checkpoint(path, episodes, seed, initial_successes=None,
                         max_episode_steps=None):
   """Runs one checkpoint; returns its summary dict (JSON-ready)."""
   # pylint: disable=g-import-not-at-top
-  from agents import common
-  from agents import ppo
+  from . import common
+  from . import ppo
   import torch
   # pylint: enable=g-import-not-at-top
   torch.set_num_threads(ppo.rollout_threads(None, n_envs=1))
@@ -104,7 +104,7 @@ def evaluate_pretrained(name, episodes, seed, initial_successes=None,
   """Runs a shipped policy (`pretrained:<task>`); as `evaluate_checkpoint`.
   Without `initial_successes` it runs at the curriculum level its run
   reached."""
-  from agents import pretrained  # pylint: disable=g-import-not-at-top
+  from . import pretrained  # pylint: disable=g-import-not-at-top
   policy = pretrained.load(name)
   config = policy.metadata
   summary, task_kwargs = _evaluate(
@@ -163,8 +163,8 @@ def main(argv):
     except rendering.RenderBackendError as error:
       sys.exit(f'Error: --video needs offscreen rendering: {error}')
   # pylint: disable=g-import-not-at-top
-  from agents import common
-  from agents import pretrained
+  from . import common
+  from . import pretrained
   # pylint: enable=g-import-not-at-top
   if not _CHECKPOINT.value and not _POLICY.value:
     sys.exit('Error: give --checkpoint (a checkpoint or training log '

@@ -94,8 +94,8 @@ def export(checkpoint, directory, eval_json=None, source=None):
   output whose first result's success rate is recorded; `source`: free text
   (the command and commit the run came from)."""
   # pylint: disable=g-import-not-at-top
-  from agents import common
-  from agents import ppo
+  from . import common
+  from . import ppo
   # pylint: enable=g-import-not-at-top
   path = common.resolve_checkpoint(checkpoint)
   state = common.load_training_state(path)
@@ -126,7 +126,7 @@ def export(checkpoint, directory, eval_json=None, source=None):
 def main(argv):
   if len(argv) > 1:
     sys.exit(f'Unexpected arguments {argv[1:]}.')
-  from agents import common  # pylint: disable=g-import-not-at-top
+  from . import common  # pylint: disable=g-import-not-at-top
   values = flags.FLAGS
   directory = values.output_dir or policy_dir()
   try:

@@ -18,7 +18,7 @@ import time
 from absl import app
 from absl import flags
 
-from agents import pretrained
+from . import pretrained
 from dexdlo_suite import rendering
 
 _TASK = flags.DEFINE_string('task', 'grab_right', 'Task name.')
@@ -112,7 +112,7 @@ def make_policy(name, env, seed):
   if name.startswith(pretrained.PREFIX):
     from dexdlo_suite import gym_env  # pylint: disable=g-import-not-at-top
     return gym_env.DmEnvPolicy(env, pretrained.load(name))
-  from agents import common  # pylint: disable=g-import-not-at-top
+  from . import common  # pylint: disable=g-import-not-at-top
   try:
     return common.policy_from_checkpoint(name, env)
   except common.UsageError as error:

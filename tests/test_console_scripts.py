@@ -91,13 +91,10 @@ def test_checkout_module_has_run(module):
 
 
 def test_agents_modules_import_each_other_relatively():
-  """An absolute `from agents import X` breaks under the installed name;
-  evaluate, render and pretrained still have them (agents/__init__.py lets
-  them work until they are changed)."""
-  not_yet = {'evaluate.py', 'render.py', 'pretrained.py'}
+  """An absolute `from agents import X` breaks under the installed name."""
   absolute = []
   for name in sorted(os.listdir(os.path.join(_REPO, 'agents'))):
-    if not name.endswith('.py') or name in not_yet:
+    if not name.endswith('.py'):
       continue
     with open(os.path.join(_REPO, 'agents', name)) as file:
       absolute += [f'{name}:{number}' for number, line in enumerate(file, 1)
