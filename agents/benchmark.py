@@ -60,10 +60,13 @@ import time
 from absl import app
 from absl import flags
 import gymnasium
-import mujoco
 import numpy as np
 
 from dexdlo_suite import suite
+
+# mujoco is imported where it is used, not here: with a MUJOCO_GL it
+# refuses, its import raises, and run_main reports that as one line only
+# once main runs.
 
 _TASKS = flags.DEFINE_list('tasks', list(suite.TASK_NAMES),
                            f'Tasks to benchmark, from {suite.TASK_NAMES}.')
@@ -132,6 +135,7 @@ def _replay(snapshots):
 
   Each snapshot carries the model it was taken on: a reset may recompile
   (a new `env.physics`), and a state replays only on its own model."""
+  import mujoco  # pylint: disable=g-import-not-at-top
   replay_data = {}
   for model, _, _ in snapshots:
     if id(model) not in replay_data:
@@ -348,6 +352,8 @@ class ConstantWorkEnv(gymnasium.Env):
     for _ in range(settle_steps):
       self._output = self._env.step(
           rng.uniform(-1, 1, self.action_space.shape).astype(np.float32))
+    import mujoco  # pylint: disable=g-import-not-at-top
+    self._mujoco = mujoco
     physics = self._env.unwrapped.dm_env.physics
     self._model, self._data = physics.model.ptr, physics.data.ptr
     self._kind = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -360,6 +366,7 @@ class ConstantWorkEnv(gymnasium.Env):
 
   def step(self, action):
     del action
+    mujoco = self._mujoco
     mujoco.mj_setState(self._model, self._data, self._state, self._kind)
     for _ in range(self._substeps):
       mujoco.mj_step(self._model, self._data)
@@ -718,7 +725,9 @@ def format_table(results):
 
 
 def main(argv):
+  """Errors end in one line, `Error: ...` (agents.run_main)."""
   del argv
+  import mujoco  # pylint: disable=g-import-not-at-top
   unknown = [t for t in _TASKS.value if t not in suite.TASK_NAMES]
   if unknown:
     raise app.UsageError(f'Unknown tasks {unknown}; valid tasks are '
@@ -758,9 +767,8 @@ def main(argv):
 def run():
   """The `dexdlo-benchmark` console script (setup.py) and `python -m
   agents.benchmark`."""
-  from . import use_module_help  # pylint: disable=g-import-not-at-top
-  use_module_help(__name__)
-  app.run(main)
+  from . import run_main  # pylint: disable=g-import-not-at-top
+  run_main(main)
 
 
 if __name__ == '__main__':

@@ -69,7 +69,8 @@ METRICS_COLUMNS = (
 
 
 class UsageError(Exception):
-  """A bad flag value; the binaries print it and exit non-zero."""
+  """A bad flag value, path or checkpoint; the binaries print it as one line
+  and exit non-zero (`agents.run_main`)."""
 
 
 # --- Task keyword arguments. ---
@@ -289,18 +290,70 @@ def save_checkpoint(model, training_state, logdir, step, keep=None):
 
 
 def load_training_state(path):
-  """The training state stored in a checkpoint zip."""
+  """The training state stored in a checkpoint zip; a UsageError naming
+  `path` if it is not one (not a zip, no state entry, corrupt)."""
   try:
     with zipfile.ZipFile(path) as archive:
-      state = pickle.loads(archive.read(TRAINING_STATE_ENTRY))
-  except (zipfile.BadZipFile, KeyError) as error:
-    raise UsageError(f'{path!r} is not a dexdlo training checkpoint: '
-                     f'{error}.') from None
-  if state.get('format') != CHECKPOINT_FORMAT:
-    raise UsageError(f'{path!r} has checkpoint format '
-                     f'{state.get("format")}; this code reads '
-                     f'{CHECKPOINT_FORMAT}.')
+      payload = archive.read(TRAINING_STATE_ENTRY)
+    # Corrupt bytes can make unpickling raise almost any exception.
+    state = pickle.loads(payload)
+  except OSError:
+    raise  # Unreadable: the binaries report the path and the reason.
+  except Exception as error:  # pylint: disable=broad-except
+    raise UsageError(f'{path!r} is not a dexdlo training checkpoint '
+                     f'({type(error).__name__}: {error}).') from error
+  if not isinstance(state, dict) or state.get('format') != CHECKPOINT_FORMAT:
+    found = state.get('format') if isinstance(state, dict) else None
+    raise UsageError(f'{path!r} has checkpoint format {found}; this code '
+                     f'reads {CHECKPOINT_FORMAT}.')
   return state
+
+
+def load_ppo(path, **kwargs):
+  """`agents.ppo.PPO.load(path, **kwargs)`; a UsageError naming `path` if
+  the file is not a PPO model that SB3 can read (its errors for a corrupt
+  file range from ValueError and KeyError to torch's RuntimeError)."""
+  from . import ppo  # pylint: disable=g-import-not-at-top
+  try:
+    return ppo.PPO.load(path, **kwargs)
+  except OSError:
+    raise
+  except (ValueError, KeyError, RuntimeError, EOFError,
+          pickle.UnpicklingError, zipfile.BadZipFile) as error:
+    raise UsageError(f'{path!r} is not a PPO checkpoint that '
+                     f'Stable-Baselines3 can read ({type(error).__name__}: '
+                     f'{error}).') from error
+
+
+def make_output_dir(path, flag):
+  """Creates the directory `path` (and its parents), where `flag` writes,
+  or raises a UsageError saying why it cannot."""
+  try:
+    os.makedirs(path, exist_ok=True)
+  except OSError as error:
+    blocker = next((p for p in _ancestors(path)
+                    if os.path.exists(p) and not os.path.isdir(p)), None)
+    if blocker == os.path.abspath(path):
+      why = 'a file of that name exists'
+    elif blocker:
+      why = f'{blocker!r} is a file, not a directory'
+    else:
+      why = error.strerror or str(error)
+    raise UsageError(f'{flag}: cannot create the directory {path!r}: '
+                     f'{why}.') from error
+  if not os.access(path, os.W_OK):
+    raise UsageError(f'{flag}: the directory {path!r} is not writable.')
+
+
+def _ancestors(path):
+  """`path` and the folders above it, nearest first."""
+  path = os.path.abspath(path)
+  while True:
+    yield path
+    parent = os.path.dirname(path)
+    if parent == path:
+      return
+    path = parent
 
 
 def remove_temporary_checkpoints(logdir):
@@ -395,7 +448,6 @@ def policy_from_checkpoint(path, dm_env):
   """A `TimeStep -> joint targets` callable running a PPO checkpoint on a
   DexDLO composer environment (deterministic actions, the adapter's frame
   stack and action scaling). `path`: a checkpoint file or a log directory."""
-  from . import ppo  # pylint: disable=g-import-not-at-top
-  model = ppo.PPO.load(resolve_checkpoint(path), device='cpu')
+  model = load_ppo(resolve_checkpoint(path), device='cpu')
   return gym_env.DmEnvPolicy(
       dm_env, lambda o: model.predict(o, deterministic=True)[0])

@@ -24,7 +24,6 @@ the task starts from the curriculum state saved in the checkpoint, if any.
 
 import json
 import os
-import sys
 
 from absl import app
 from absl import flags
@@ -90,7 +89,7 @@ def evaluate_checkpoint(path, episodes, seed, initial_successes=None,
   torch.set_num_threads(ppo.rollout_threads(None, n_envs=1))
   state = common.load_training_state(path)
   config = state['config']
-  model = ppo.PPO.load(path, device='cpu')
+  model = common.load_ppo(path, device='cpu')
   predict = lambda o: model.predict(o, deterministic=True)[0]
   summary, task_kwargs = _evaluate(
       config, state['rng']['curricula'][0], predict, episodes, seed,
@@ -153,37 +152,40 @@ def format_table(summaries):
 
 
 def main(argv):
+  """Errors end in one line, `Error: ...` (agents.run_main)."""
   if len(argv) > 1:
-    sys.exit(f'Unexpected arguments {argv[1:]}.')
+    raise app.UsageError(f'Unexpected arguments {argv[1:]}.')
   if _VIDEO.value:
     # MUJOCO_GL must be chosen before anything imports mujoco.
     from dexdlo_suite import rendering  # pylint: disable=g-import-not-at-top
     try:
       rendering.select_backend()
+      rendering.check_environment()
     except rendering.RenderBackendError as error:
-      sys.exit(f'Error: --video needs offscreen rendering: {error}')
+      raise rendering.RenderBackendError(
+          f'--video needs offscreen rendering: {error}') from error
   # pylint: disable=g-import-not-at-top
   from . import common
   from . import pretrained
   # pylint: enable=g-import-not-at-top
   if not _CHECKPOINT.value and not _POLICY.value:
-    sys.exit('Error: give --checkpoint (a checkpoint or training log '
-             'directory) or --policy=pretrained:<task>.')
+    raise common.UsageError('give --checkpoint (a checkpoint or training log '
+                            'directory) or --policy=pretrained:<task>.')
+  if _OUTPUT.value:  # Before the episodes, which can take hours.
+    common.make_output_dir(os.path.dirname(os.path.abspath(_OUTPUT.value)),
+                           '--output')
   runs = []
-  try:
-    for path in _CHECKPOINT.value or ():
-      path = common.resolve_checkpoint(path)
-      common.load_training_state(path)
-      runs.append((evaluate_checkpoint, path))
-    for name in _POLICY.value or ():
-      if not name.startswith(pretrained.PREFIX):
-        raise pretrained.UnknownPolicyError(
-            f'--policy={name!r}: give pretrained:<task>; a checkpoint goes '
-            'in --checkpoint.')
-      pretrained.load(name)
-      runs.append((evaluate_pretrained, name))
-  except (common.UsageError, pretrained.UnknownPolicyError) as error:
-    sys.exit(f'Error: {error}')
+  for path in _CHECKPOINT.value or ():
+    path = common.resolve_checkpoint(path)
+    common.load_training_state(path)
+    runs.append((evaluate_checkpoint, path))
+  for name in _POLICY.value or ():
+    if not name.startswith(pretrained.PREFIX):
+      raise pretrained.UnknownPolicyError(
+          f'--policy={name!r}: give pretrained:<task>; a checkpoint goes '
+          'in --checkpoint.')
+    pretrained.load(name)
+    runs.append((evaluate_pretrained, name))
   summaries = []
   for index, (evaluate, path) in enumerate(runs):
     summary, predict, config, task_kwargs = evaluate(
@@ -196,8 +198,6 @@ def main(argv):
                                     summary['max_episode_steps'])
   print(format_table(summaries))
   if _OUTPUT.value:
-    os.makedirs(os.path.dirname(os.path.abspath(_OUTPUT.value)),
-                exist_ok=True)
     with open(_OUTPUT.value, 'w') as file:
       json.dump({'results': _without_nan(summaries)}, file, indent=2,
                 default=_json_default)
@@ -223,11 +223,11 @@ def _json_default(value):
 
 
 def run():
-  """The `dexdlo-evaluate` console script (setup.py)."""
-  from . import use_module_help  # pylint: disable=g-import-not-at-top
-  use_module_help(__name__)
-  app.run(main)
+  """The `dexdlo-evaluate` console script (setup.py) and `python -m
+  agents.evaluate`."""
+  from . import run_main  # pylint: disable=g-import-not-at-top
+  run_main(main)
 
 
 if __name__ == '__main__':
-  app.run(main)
+  run()

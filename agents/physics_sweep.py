@@ -59,7 +59,8 @@ SETTINGS = {
 _SETTINGS = flags.DEFINE_list('settings', list(SETTINGS),
                               'Settings to compare; the first is the '
                               'reference.')
-_TASK = flags.DEFINE_string('task', 'grab_right', 'Task to time.')
+_TASK = flags.DEFINE_enum('task', 'grab_right', suite.TASK_NAMES,
+                         'Task to time.')
 _STEPS = flags.DEFINE_integer('steps', 150, 'Control steps per block.')
 _REPEATS = flags.DEFINE_integer('repeats', 6, 'Blocks per setting.')
 _FIDELITY = flags.DEFINE_boolean('fidelity', False,
@@ -225,4 +226,5 @@ def main(argv):
 
 
 if __name__ == '__main__':
-  app.run(main)
+  from . import run_main  # pylint: disable=g-import-not-at-top
+  run_main(main)

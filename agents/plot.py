@@ -10,7 +10,6 @@ aligned on the steps that all of them logged.
 """
 
 import os
-import sys
 
 from absl import app
 from absl import flags
@@ -24,24 +23,24 @@ _TITLE = flags.DEFINE_string('title', None, 'Figure title.')
 
 
 def main(argv):
+  """Errors end in one line, `Error: ...` (agents.run_main)."""
   if len(argv) > 1:
-    sys.exit(f'Unexpected arguments {argv[1:]}.')
+    raise app.UsageError(f'Unexpected arguments {argv[1:]}.')
   from . import common  # pylint: disable=g-import-not-at-top
   from . import curves  # pylint: disable=g-import-not-at-top
+  if _OUTPUT.value:
+    common.make_output_dir(os.path.dirname(os.path.abspath(_OUTPUT.value)),
+                           '--output')
   output = _OUTPUT.value or os.path.join(_LOGDIRS.value[0], common.CURVES_PNG)
-  try:
-    print(curves.plot_runs(_LOGDIRS.value, output, _TITLE.value))
-  except common.UsageError as error:
-    sys.exit(f'Error: {error}')
+  print(curves.plot_runs(_LOGDIRS.value, output, _TITLE.value))
 
 
 def run():
   """The `dexdlo-plot` console script (setup.py) and `python -m
   agents.plot`."""
-  from . import use_module_help  # pylint: disable=g-import-not-at-top
-  use_module_help(__name__)
+  from . import run_main  # pylint: disable=g-import-not-at-top
   flags.mark_flag_as_required('logdirs')
-  app.run(main)
+  run_main(main)
 
 
 if __name__ == '__main__':

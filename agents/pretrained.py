@@ -15,7 +15,6 @@ deterministic action (the Gaussian's mean, clipped to [-1, 1], as SB3's
 
 import json
 import os
-import sys
 
 from absl import app
 from absl import flags
@@ -93,14 +92,11 @@ def export(checkpoint, directory, eval_json=None, source=None):
   or a log directory); returns the task. `eval_json`: an `agents.evaluate`
   output whose first result's success rate is recorded; `source`: free text
   (the command and commit the run came from)."""
-  # pylint: disable=g-import-not-at-top
-  from . import common
-  from . import ppo
-  # pylint: enable=g-import-not-at-top
+  from . import common  # pylint: disable=g-import-not-at-top
   path = common.resolve_checkpoint(checkpoint)
   state = common.load_training_state(path)
   config = state['config']
-  model = ppo.PPO.load(path, device='cpu')
+  model = common.load_ppo(path, device='cpu')
   parameters = model.policy.state_dict()
   weights = {f'{name}.{kind}': parameters[f'{name}.{kind}'].numpy().astype(
       np.float16) for name in _LAYERS for kind in ('weight', 'bias')}
@@ -111,7 +107,12 @@ def export(checkpoint, directory, eval_json=None, source=None):
       curriculum_state=curricula[0], source=source)
   if eval_json:
     with open(eval_json) as file:
-      result = json.load(file)['results'][0]
+      try:
+        result = json.load(file)['results'][0]
+      except (ValueError, KeyError, IndexError, TypeError) as error:
+        raise common.UsageError(
+            f'--eval_json {eval_json!r} is not an agents.evaluate output '
+            f'({type(error).__name__}: {error}).') from error
     metadata.update(success_rate=result['success_rate'],
                     eval_episodes=result['episodes'],
                     eval_initial_successes=result['initial_successes'])
@@ -124,16 +125,13 @@ def export(checkpoint, directory, eval_json=None, source=None):
 
 
 def main(argv):
+  """Errors end in one line, `Error: ...` (agents.run_main)."""
   if len(argv) > 1:
-    sys.exit(f'Unexpected arguments {argv[1:]}.')
-  from . import common  # pylint: disable=g-import-not-at-top
+    raise app.UsageError(f'Unexpected arguments {argv[1:]}.')
   values = flags.FLAGS
   directory = values.output_dir or policy_dir()
-  try:
-    task = export(values.checkpoint, directory, values.eval_json,
-                  values.source)
-  except (common.UsageError, OSError, KeyError) as error:
-    sys.exit(f'Error: {error}')
+  task = export(values.checkpoint, directory, values.eval_json,
+                values.source)
   print(f'Shipped {PREFIX}{task} in {directory}')
 
 
@@ -151,5 +149,6 @@ def _define_flags():
 
 
 if __name__ == '__main__':
+  from . import run_main  # pylint: disable=g-import-not-at-top
   _define_flags()
-  app.run(main)
+  run_main(main)

@@ -12,7 +12,6 @@ Debian packages to install.
 """
 
 import os
-import sys
 import time
 
 from absl import app
@@ -135,15 +134,16 @@ def benchmark(env, backend):
 
 
 def main(argv):
+  """Errors end in one line, `Error: ...` (agents.run_main)."""
   if len(argv) > 1:
     _usage(f'Unexpected arguments: {argv[1:]}.')
-  try:
-    backend = rendering.select_backend()
-  except rendering.RenderBackendError as error:
-    sys.exit(f'error: {error}')
-  # Imported after select_backend: MuJoCo reads MUJOCO_GL at import.
+  # The suite imports MuJoCo only when it loads a task, and MuJoCo reads
+  # MUJOCO_GL at import: the flags are checked first, then the backend is
+  # chosen, then the task is loaded.
   from dexdlo_suite import suite  # pylint: disable=g-import-not-at-top
   _validate_flags(suite.TASK_NAMES)
+  backend = rendering.select_backend()
+  rendering.check_environment()  # PYOPENGL_PLATFORM must agree with it.
   env = suite.load('dexdlo', _TASK.value,
                    environment_kwargs={'random_state': _SEED.value})
   policy_seed = _SEED.value + 1  # Independent of the environment's draws.
@@ -176,8 +176,6 @@ def main(argv):
               f'{episode["return"]:.2f}, success {episode["success"]}, '
               f'failure {episode["failure"]}, final |X-G| '
               f'{episode["distance"]:.3f} m')
-  except rendering.RenderBackendError as error:
-    sys.exit(f'error: {error}')
   finally:
     # Free the GL context now: at interpreter exit, dm_control's OSMesa
     # context frees itself after its executor is gone and prints tracebacks.
@@ -185,11 +183,11 @@ def main(argv):
 
 
 def run():
-  """The `dexdlo-render` console script (setup.py)."""
-  from . import use_module_help  # pylint: disable=g-import-not-at-top
-  use_module_help(__name__)
-  app.run(main)
+  """The `dexdlo-render` console script (setup.py) and `python -m
+  agents.render`."""
+  from . import run_main  # pylint: disable=g-import-not-at-top
+  run_main(main)
 
 
 if __name__ == '__main__':
-  app.run(main)
+  run()

@@ -138,7 +138,7 @@ class Trainer:
         ppo.rollout_threads(config['torch_threads'], config['n_envs']))
     self.config = config
     self.logdir = config['logdir']
-    os.makedirs(self.logdir, exist_ok=True)
+    common.make_output_dir(self.logdir, '--logdir')
     common.remove_temporary_checkpoints(self.logdir)
     self.metrics_path = os.path.join(self.logdir, common.METRICS_CSV)
 
@@ -197,7 +197,7 @@ class Trainer:
       raise common.UsageError(
           f'--resume: the flags differ from the checkpoint {path}: '
           + '; '.join(different) + '.')
-    self.model = self._ppo.PPO.load(
+    self.model = common.load_ppo(
         path, env=self.env, device=self.config['device'])
     if self.model.num_timesteps != state['step']:
       raise common.UsageError(
@@ -423,20 +423,18 @@ def _config_from_flags():
 
 
 def main(argv):
+  """Errors end in one line, `Error: ...` (agents.run_main)."""
   if len(argv) > 1:
-    sys.exit(f'Unexpected arguments {argv[1:]}; every option is a --flag '
-             f'(see --help).')
+    raise app.UsageError(f'Unexpected arguments {argv[1:]}; every option is '
+                         'a --flag (see --help).')
   from . import common  # pylint: disable=g-import-not-at-top
-  try:
-    config = _config_from_flags()
-    if (config['ppo_kwargs'].get('batch_size', 64)
-        > config['ppo_kwargs'].get('n_steps', 2048) * config['n_envs']):
-      raise common.UsageError(
-          '--ppo_batch_size must be at most --ppo_n_steps * --n_envs.')
-    _check_device(config['device'])
-    trainer = Trainer(config)
-  except common.UsageError as error:
-    sys.exit(f'Error: {error}')
+  config = _config_from_flags()
+  if (config['ppo_kwargs'].get('batch_size', 64)
+      > config['ppo_kwargs'].get('n_steps', 2048) * config['n_envs']):
+    raise common.UsageError(
+        '--ppo_batch_size must be at most --ppo_n_steps * --n_envs.')
+  _check_device(config['device'])
+  trainer = Trainer(config)
   try:
     trainer.train()
   except KeyboardInterrupt:
@@ -459,10 +457,9 @@ def _check_device(device):
 def run():
   """The `dexdlo-train` console script (setup.py) and `python -m
   agents.train`."""
-  from . import use_module_help  # pylint: disable=g-import-not-at-top
-  use_module_help(__name__)
+  from . import run_main  # pylint: disable=g-import-not-at-top
   flags.mark_flag_as_required('task')
-  app.run(main)
+  run_main(main)
 
 
 if __name__ == '__main__':

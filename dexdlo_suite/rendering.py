@@ -73,6 +73,46 @@ def backend_error_message(attempts):
           + _install_hint())
 
 
+# The MUJOCO_GL values dm_control accepts (dm_control/_render/__init__.py;
+# MuJoCo accepts them too): any other value fails their first import.
+MUJOCO_GL_VALUES = ('', '0', '1', 'disable', 'disabled', 'enable', 'enabled',
+                    'false', 'off', 'on', 'true', 'glfw') + BACKENDS
+
+
+def environment_error(environ=None):
+  """Why the first import of MuJoCo or dm_control would fail with the
+  MUJOCO_GL and PYOPENGL_PLATFORM of `environ` (default: os.environ), or ''.
+
+  Both read the two variables once, at import, and raise there: MUJOCO_GL
+  must be one of `MUJOCO_GL_VALUES`, and an offscreen backend refuses a
+  PYOPENGL_PLATFORM set to another platform. No GL library is loaded here.
+  """
+  environ = os.environ if environ is None else environ
+  backend = environ.get('MUJOCO_GL')
+  if backend is None:
+    return ''
+  if backend not in MUJOCO_GL_VALUES:
+    return (f'MUJOCO_GL={backend}: not a value MuJoCo and dm_control accept '
+            f'(offscreen: {" or ".join(BACKENDS)})')
+  platform = environ.get('PYOPENGL_PLATFORM')
+  if backend in BACKENDS and platform and platform != backend:
+    return (f'MUJOCO_GL={backend} with PYOPENGL_PLATFORM={platform}: '
+            f'PYOPENGL_PLATFORM must be unset or {backend}')
+  return ''
+
+
+def check_environment(environ=None):
+  """Raises RenderBackendError, naming the Debian packages, when
+  `environment_error` finds MUJOCO_GL or PYOPENGL_PLATFORM unusable: a
+  clear message before MuJoCo's or dm_control's import fails with a
+  traceback. Run it before they are imported, and again after
+  `select_backend`, which may set MUJOCO_GL."""
+  why = environment_error(environ)
+  if why:
+    raise RenderBackendError(
+        f'MuJoCo cannot start its OpenGL backend ({why}). {_install_hint()}')
+
+
 def probe_backend(name):
   """Whether an OpenGL context of backend `name` can be made: returns
   (True, '') or (False, reason). Runs in a subprocess, because a process
