@@ -414,9 +414,8 @@ def test_each_shipped_policy_keeps_half_its_recorded_success(task):
   must reach at least half the success rate recorded when it was shipped."""
   from agents import evaluate  # pylint: disable=g-import-not-at-top
   from agents import pretrained  # pylint: disable=g-import-not-at-top
-  recorded = pretrained.load(task).metadata['success_rate']
+  metadata = pretrained.load(task).metadata
   summary, *_ = evaluate.evaluate_pretrained(
       pretrained.PREFIX + task, episodes=20, seed=0,
-      initial_successes=pretrained.load(task).metadata[
-          'eval_initial_successes'])
-  assert summary['success_rate'] >= 0.5 * recorded
+      initial_successes=metadata['eval_initial_successes'])
+  assert summary['success_rate'] >= 0.5 * metadata['success_rate']

@@ -758,7 +758,7 @@ class DLOGoalTask(composer.Task):
     measurements of the paper's noise table get their Gaussian noise
     (`_noisy_measurements`, drawn from `random_state`), and every
     observation derived from keypoints and fingertips is computed from
-    those noisy values (`noisy_observations`)."""
+    those noisy values (`_observations`)."""
     views = self._data_views(physics)
     n, f = self._num_keypoints, self._num_fingertips
     (sites, controlled, disabled, palm_vectors, palm_distances,
@@ -775,24 +775,16 @@ class DLOGoalTask(composer.Task):
         controlled=controlled,
         disabled=disabled)
     noisy = self._noisy_measurements(state, random_state)
-    if noisy is None:
-      flat = sites.ravel()
-      self._observation_values = {
-          'hand_joint_positions': state.hand_qpos,
-          'hand_joint_velocities': state.hand_qvel,
-          'dlo_keypoint_positions': (
-              flat[:3 * n] if self._observes_every_keypoint
-              else keypoints[self._observed_slice].ravel()),
-          'fingertip_positions': flat[3 * n:3 * (n + f)],
-          'palm_position': state.palm,
-          'dlo_to_palm_vectors': palm_vectors,
-          'dlo_to_palm_distances': palm_distances,
-          'dlo_to_fingertip_distances': fingertip_distances,
-          'keypoint_to_goal_distance': np.array([state.distance]),
-          'keypoint_to_goal_vector': self._goal - controlled_keypoint,
-      }
+    if noisy is None:  # The derived values `_measure_geometry` computed.
+      measured = (state.hand_qpos, state.hand_qvel, keypoints,
+                  state.fingertips)
+      derived = (palm_vectors, palm_distances, fingertip_distances)
     else:
-      self._observation_values = self.noisy_observations(state, *noisy)
+      measured = noisy
+      derived = geometry.hand_keypoint_observations(
+          noisy[2][self._observed_slice], noisy[3], state.palm)
+    self._observation_values = self._observations(state, *measured,
+                                                   *derived)
     return state
 
   def _noisy_measurements(self, state, random_state):
@@ -811,22 +803,20 @@ class DLOGoalTask(composer.Task):
             noisy(state.keypoints, 'dlo_keypoint_positions'),
             noisy(state.fingertips, 'fingertip_positions'))
 
-  def noisy_observations(self, state, hand_qpos, hand_qvel, keypoints,
-                         fingertips):
+  def _observations(self, state, hand_qpos, hand_qvel, keypoints,
+                    fingertips, palm_vectors, palm_distances,
+                    fingertip_distances):
     """The observation values from measured joint positions and
-    velocities, keypoints (n, 3) and fingertips (5, 3): every keypoint
-    observation -- positions, palm vectors and distances, fingertip
-    distances, X's distance and vector to G -- is computed from `keypoints`
-    and `fingertips` as given. The palm and G are exact (the paper gives
-    them no noise)."""
-    observed = keypoints[self._observed_slice]
-    palm_vectors, palm_distances, fingertip_distances = (
-        geometry.hand_keypoint_observations(observed, fingertips, state.palm))
+    velocities, keypoints (n, 3) and fingertips (5, 3), and the DLO-to-hand
+    observations derived from them (`geometry.hand_keypoint_observations`
+    of the observed keypoints); X's distance and vector to G are computed
+    from `keypoints` too. The palm and G are exact (the paper gives them no
+    noise)."""
     measured_x = keypoints[self._config.controlled_keypoint]
     return {
         'hand_joint_positions': hand_qpos,
         'hand_joint_velocities': hand_qvel,
-        'dlo_keypoint_positions': observed.ravel(),
+        'dlo_keypoint_positions': keypoints[self._observed_slice].ravel(),
         'fingertip_positions': fingertips.ravel(),
         'palm_position': state.palm,
         'dlo_to_palm_vectors': palm_vectors,
