@@ -26,24 +26,30 @@
   </visual>
 
   <asset>
-    <texture name="skybox" type="skybox" builtin="gradient" rgb1="0.45 0.55 0.65"
-             rgb2="0.08 0.1 0.12" width="256" height="1536"/>
-    <texture name="grid" type="2d" builtin="checker" rgb1="0.25 0.3 0.35"
-             rgb2="0.18 0.22 0.26" width="256" height="256" mark="edge" markrgb="0.4 0.45 0.5"/>
-    <material name="grid" texture="grid" texrepeat="8 8" texuniform="true" reflectance="0"/>
+    <!-- Plain and light: the dark hand and the orange DLO stand out against
+         them, and nothing in the background draws the eye (no texture). -->
+    <texture name="skybox" type="skybox" builtin="gradient" rgb1="0.82 0.85 0.88"
+             rgb2="0.6 0.63 0.66" width="256" height="1536"/>
+    <material name="floor" rgba="0.46 0.46 0.45 1" specular="0" shininess="0" reflectance="0"/>
   </asset>
 
   <worldbody>
     <light name="key" pos="0.3 -0.6 1.6" dir="0 0.35 -1" directional="true" castshadow="true"/>
     <light name="fill" pos="0.3 0.8 1.2" dir="0 -0.5 -1" directional="true" castshadow="false"
            diffuse="0.3 0.3 0.3"/>
-    <geom name="floor" type="plane" size="3 3 0.1" material="grid"/>
+    <geom name="floor" type="plane" size="3 3 0.1" material="floor"/>
     <!-- Named cameras for rendering: fingers point +x, thumb side is -y.
-         front: from the fingertips, 45 deg down; both grab keypoints (P_2,
-         P_22) and the bend and end-tip goals are in view. top: straight down,
-         pulley included. side: from the thumb side, 25 deg down, for heights
-         (the pull weight, the hanging DLO of bend). -->
-    <camera name="front" pos="1.32 0 1.05" xyaxes="0 1 0 -0.707 0 0.707" fovy="62"/>
+         front (the default): close, from the little-finger side (+y), 37.5 deg
+         down, looking along the DLO toward -y: the palm and fingertips span
+         more than a third of the frame's width, and the goal of every task
+         (the palm; the end-tip ball; the bend goal 0.5 m away, at every depth)
+         is in view (tests/test_render.py). wide: from the fingertips, 45 deg
+         down, the whole DLO. top: straight down, pulley included. side: from
+         the thumb side, 25 deg down, for heights (the pull weight, the hanging
+         DLO of bend). -->
+    <camera name="front" pos="0.235 0.52 0.559" xyaxes="-0.985 -0.174 0 0.106 -0.6 0.793"
+            fovy="30"/>
+    <camera name="wide" pos="1.32 0 1.05" xyaxes="0 1 0 -0.707 0 0.707" fovy="62"/>
     <camera name="top" pos="0.22 -0.15 1.95" xyaxes="0 1 0 -1 0 0" fovy="50"/>
     <camera name="side" pos="0.3 -1.75 0.5" xyaxes="1 0 0 0 0.421 0.907" fovy="45"/>
   </worldbody>

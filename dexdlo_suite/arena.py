@@ -10,7 +10,7 @@ _ARENA_XML = os.path.join(os.path.dirname(os.path.dirname(__file__)),
 if not os.path.isfile(_ARENA_XML):  # Installed: assets ship in the package.
   _ARENA_XML = os.path.join(os.path.dirname(__file__), 'assets', 'arena.xml')
 
-CAMERAS = ('front', 'top', 'side')
+CAMERAS = ('front', 'wide', 'top', 'side')
 
 
 class DLOArena(composer.Arena):

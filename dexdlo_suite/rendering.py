@@ -21,7 +21,8 @@ What a frame shows: the goal G (the task's green goal marker), the
 controlled keypoint X (its capsule recoloured), and, with `overlay`, the
 task, control step, ||X - G||, controlled/disabled state, cumulative reward
 and success. Shadows are off by default: with software rendering they cost
-more than the rest of the frame (notes/rendering.md has the measurements).
+more than the rest of the frame (BUILD_NOTES.md "Rendering" has the
+measurements).
 """
 
 import os
@@ -38,8 +39,11 @@ DEBIAN_PACKAGES = {
     'egl': 'libegl1 libopengl0 libgl1-mesa-dri',
     'osmesa': 'libosmesa6',
 }
-SINGLE_CAMERAS = ('front', 'top', 'side')  # Named cameras of assets/arena.xml.
-MULTI_CAMERA = 'multi'  # front, top and side tiled 2x2 with an info panel.
+# Named cameras of assets/arena.xml: front (the default) is close on the
+# hand and the part of the DLO it works on, wide shows the whole scene.
+SINGLE_CAMERAS = ('front', 'wide', 'top', 'side')
+MULTI_CAMERA = 'multi'  # MULTI_TILES tiled 2x2 with an info panel.
+MULTI_TILES = ('front', 'top', 'side')
 CAMERAS = SINGLE_CAMERAS + (MULTI_CAMERA,)
 
 # Colour of X's capsule: magenta stands out from the orange DLO, the green
@@ -209,7 +213,7 @@ def render_frame(physics, camera='front', width=480, height=480,
   tile_width, tile_height = width // 2, height // 2
   frame = np.empty((height, width, 3), np.uint8)
   frame[:] = _PANEL_COLOUR
-  for index, view in enumerate(SINGLE_CAMERAS):
+  for index, view in enumerate(MULTI_TILES):
     row, column = divmod(index, 2)
     frame[row * tile_height:(row + 1) * tile_height,
           column * tile_width:(column + 1) * tile_width] = _render_view(

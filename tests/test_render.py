@@ -204,7 +204,7 @@ def test_bad_video_arguments_are_refused(make_env, tmp_path):
   env = make_env('grab_right')
   zero = rendering.hold_initial_targets(env)
   path = str(tmp_path / 'x.mp4')
-  with pytest.raises(ValueError, match='valid cameras are front, top, side'):
+  with pytest.raises(ValueError, match='valid cameras are front, wide, top, side'):
     rendering.render_episode_video(env, zero, path, camera='fisheye')
   with pytest.raises(ValueError, match='even width and height'):
     rendering.render_episode_video(env, zero, path, width=97, height=96)
@@ -240,7 +240,7 @@ def test_cameras_frame_x_goal_hand_and_props(task, make_env):
     physics, task_instance = env.physics, env.task
     x = task_instance.step_state.keypoints[
         task_instance.config.controlled_keypoint]
-    for camera in ('front', 'top'):
+    for camera in ('wide', 'top'):
       for label, point in (('X', x), ('G', task_instance.goal),
                            ('palm', task_instance.step_state.palm)):
         assert _in_view(physics, camera, point), f'{label} not in {camera}'
@@ -249,6 +249,93 @@ def test_cameras_frame_x_goal_hand_and_props(task, make_env):
                    task_instance.weight.hook_site):
         for camera in ('top', 'side'):
           assert _in_view(physics, camera, physics.bind(prop).xpos), camera
+
+
+# --- The default camera frames the manipulation (assets/arena.xml). ---
+
+FRAME = 120  # pixels, square, as the README's pictures and the default video.
+HAND_SHARE = 1 / 3  # of the frame's width, at least: the palm and fingertips.
+SETTLE_STEPS = 30  # control steps: the DLO starts 10 cm up and lands by then.
+
+
+def _project(physics, camera, points, size=FRAME):
+  """Pixel (u, v) of world points, with the camera's intrinsics and
+  extrinsics; asserts they are in front of it."""
+  from dm_control.mujoco import engine  # pylint: disable=g-import-not-at-top
+  matrix = engine.Camera(physics, size, size, camera).matrix
+  u, v, w = (np.hstack([points, np.ones((len(points), 1))]) @ matrix.T).T
+  assert np.all(w < 0), 'a point behind the camera'  # dm_control's sign.
+  return np.stack([u / w, v / w], axis=1)
+
+
+def _inside(pixels, size=FRAME, margin=1):
+  return bool(np.all((pixels >= margin) & (pixels <= size - margin)))
+
+
+@needs_gl
+@pytest.mark.parametrize('task', TASK_NAMES)
+def test_front_camera_frames_hand_goal_and_x(task):
+  """At every randomization level: the palm and fingertip sites span at
+  least a third of the width, inside the frame, and G is in view. X is in
+  view once the DLO has fallen onto the hand, when it starts on the -y
+  side, where the camera looks (every task but grab_left, whose X starts
+  beneath the camera: `wide` shows it)."""
+  for initial_successes in (0, 1000):
+    env = suite.load('dexdlo', task,
+                     task_kwargs={'initial_successes': initial_successes},
+                     environment_kwargs={'random_state': 0})
+    zero = rendering.hold_initial_targets(env)(None)
+    try:
+      for _ in range(3):
+        env.reset()
+        physics, state = env.physics, env.task.step_state
+        hand = _project(physics, 'front',
+                        np.vstack([state.palm[None], state.fingertips]))
+        assert _inside(hand), hand
+        span = hand[:, 0].max() - hand[:, 0].min()
+        assert span >= HAND_SHARE * FRAME, (span, initial_successes)
+        goal = _project(physics, 'front', env.task.goal[None])
+        assert _inside(goal), (goal, initial_successes)
+        keypoint = env.task.config.controlled_keypoint
+        if state.keypoints[keypoint][1] > state.palm[1]:
+          continue
+        for _ in range(SETTLE_STEPS):
+          if env.step(zero).last():
+            break
+        x = env.task.step_state.keypoints[keypoint]
+        assert _inside(_project(physics, 'front', x[None])), x
+    finally:
+      env.close()
+
+
+def _segmentation(physics, camera, size=FRAME):
+  import mujoco  # pylint: disable=g-import-not-at-top
+  seg = physics.render(size, size, camera_id=camera, segmentation=True)
+  return np.where(seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM, seg[..., 0], -1)
+
+
+@needs_gl
+@pytest.mark.parametrize('task', TASK_NAMES)
+def test_front_camera_shows_the_hand_and_a_plain_light_floor(task, make_env):
+  """Rendered pixels: the palm and finger geoms are visible across at
+  least a third of the width (the goal marker moved away, as it covers the
+  palm), and the floor is one light, even colour (no checkerboard)."""
+  env = make_env(task)
+  env.reset()
+  physics, task_instance = env.physics, env.task
+  frame = rendering.render_frame(physics, 'front', FRAME, FRAME)
+  geoms = _segmentation(physics, 'front')
+  floor = geoms == physics.model.name2id('floor', 'geom')
+  assert floor.mean() > 0.3
+  assert frame[floor].mean() > 170, 'the floor is not light'
+  assert frame[floor].std(axis=0).max() < 12, 'the floor is not plain'
+  task_instance.goal_marker.set_pose(physics, position=[50.0, 50.0, -50.0])
+  physics.forward()
+  hand_geoms = physics.bind(
+      task_instance.hand.palm_site.parent.find_all('geom')).element_id
+  columns = np.nonzero(np.isin(_segmentation(physics, 'front'),
+                               hand_geoms).any(axis=0))[0]
+  assert columns.max() - columns.min() + 1 >= HAND_SHARE * FRAME
 
 
 @needs_gl
@@ -347,7 +434,7 @@ def test_binary_writes_video_and_snapshot(tmp_path):
 
 @needs_gl
 @pytest.mark.parametrize('flag, message', [
-    ('--camera=fisheye', 'valid cameras are front, top, side, multi'),
+    ('--camera=fisheye', 'valid cameras are front, wide, top, side, multi'),
     ('--task=fold', 'valid tasks are grab_right'),
     ('--width=81', 'even number of pixels'),
     ('--policy=no/such/checkpoint.zip', 'neither one of zero, random'),
