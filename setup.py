@@ -67,6 +67,7 @@ setuptools.setup(
             'imageio>=2.34',
             'imageio-ffmpeg>=0.5',
             'pillow>=10.1',  # ImageFont.load_default(size=...)
+            'rich>=13',  # The frames' progress bar (agents/progress.py).
         ],
         'test': [
             'pytest>=8',

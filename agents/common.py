@@ -168,7 +168,7 @@ def make_vec_env(factory, n_envs, seed, pin_workers=True):
 # --- Episodes. ---
 
 
-def run_episodes(env, predict, episodes, seed=None):
+def run_episodes(env, predict, episodes, seed=None, on_episode=None):
   """Runs `episodes` episodes of `predict` on a `DexDLOEnv`.
 
   Args:
@@ -176,6 +176,7 @@ def run_episodes(env, predict, episodes, seed=None):
     predict: maps a (stacked) observation to a normalized action.
     episodes: number of episodes.
     seed: seeds the first reset (None: continue the env's random state).
+    on_episode: if given, called with each episode's dict when it ends.
 
   Returns:
     A list of dicts, one per episode: reward, length (control steps),
@@ -203,6 +204,8 @@ def run_episodes(env, predict, episodes, seed=None):
         time_to_success_s=length * CONTROL_TIMESTEP if success else None,
         start_distance_m=start_distance, end_distance_m=info['goal_distance'],
         distance_moved_m=start_distance - info['goal_distance']))
+    if on_episode is not None:
+      on_episode(results[-1])
   return results
 
 

@@ -17,6 +17,10 @@ distance to G at reset minus at the episode's end, m, averaged over all
 episodes (the JSON also has it over the successful ones; the paper reports
 0.6 m, 0.35 m and 0.3 m).
 
+Progress: a bar counts each checkpoint's episodes (and the video's frames)
+when stdout and stderr are terminals (agents.progress); piped or redirected
+output has none.
+
 Randomization level: `--initial_successes=N` passes `initial_successes=N` to
 the task (N=1000: the full ranges), where the task supports it; without it
 the task starts from the curriculum state saved in the checkpoint, if any.
@@ -46,6 +50,9 @@ _MAX_EPISODE_STEPS = flags.DEFINE_integer(
     'max_episode_steps', None, 'Override the checkpoint\'s extra episode '
     'limit (default: the one it was trained with, normally none).',
     lower_bound=1)
+_PROGRESS_BAR = flags.DEFINE_bool(
+    'progress_bar', True, 'Show a progress bar of the episodes (rich, as '
+    'training\'s); never drawn unless stdout and stderr are terminals.')
 _VIDEO = flags.DEFINE_string(
     'video', None, 'Save a video of the first episode of the first '
     'checkpoint here (MP4), via dexdlo_suite.rendering.')
@@ -60,16 +67,23 @@ def _task_kwargs(config, initial_successes):
 
 
 def _evaluate(config, curriculum_state, predict, episodes, seed,
-              initial_successes, max_episode_steps):
+              initial_successes, max_episode_steps, progress_bar=False):
   """Runs `predict` on the task of a training `config`; returns the
-  summary dict (JSON-ready) and the task kwargs used."""
-  from . import common  # pylint: disable=g-import-not-at-top
+  summary dict (JSON-ready) and the task kwargs used. `progress_bar`:
+  count the episodes on a bar (`progress.bar`)."""
+  # pylint: disable=g-import-not-at-top
+  from . import common
+  from . import progress
+  # pylint: enable=g-import-not-at-top
   task_kwargs, used_successes = _task_kwargs(config, initial_successes)
   limit = max_episode_steps or config['max_episode_steps']
   env = common.make_env(config['task'], task_kwargs, limit)
   if used_successes is None:
     env.set_curriculum_state(curriculum_state)
-  results = common.run_episodes(env, predict, episodes, seed=seed)
+  with progress.bar(f'{config["task"]} episodes', total=episodes,
+                    enabled=progress_bar) as bar:
+    results = common.run_episodes(env, predict, episodes, seed=seed,
+                                  on_episode=lambda result: bar.advance())
   env.close()
   summary = common.summarize_episodes(results)
   summary.update(task=config['task'], seed=seed,
@@ -79,7 +93,7 @@ def _evaluate(config, curriculum_state, predict, episodes, seed,
 
 
 def evaluate_checkpoint(path, episodes, seed, initial_successes=None,
-                        max_episode_steps=None):
+                        max_episode_steps=None, progress_bar=False):
   """Runs one checkpoint; returns its summary dict (JSON-ready)."""
   # pylint: disable=g-import-not-at-top
   from . import common
@@ -93,13 +107,13 @@ def evaluate_checkpoint(path, episodes, seed, initial_successes=None,
   predict = lambda o: model.predict(o, deterministic=True)[0]
   summary, task_kwargs = _evaluate(
       config, state['rng']['curricula'][0], predict, episodes, seed,
-      initial_successes, max_episode_steps)
+      initial_successes, max_episode_steps, progress_bar)
   summary.update(checkpoint=path, step=state['step'])
   return summary, predict, config, task_kwargs
 
 
 def evaluate_pretrained(name, episodes, seed, initial_successes=None,
-                        max_episode_steps=None):
+                        max_episode_steps=None, progress_bar=False):
   """Runs a shipped policy (`pretrained:<task>`); as `evaluate_checkpoint`.
   Without `initial_successes` it runs at the curriculum level its run
   reached."""
@@ -108,26 +122,31 @@ def evaluate_pretrained(name, episodes, seed, initial_successes=None,
   config = policy.metadata
   summary, task_kwargs = _evaluate(
       config, config['curriculum_state'], policy, episodes, seed,
-      initial_successes, max_episode_steps)
+      initial_successes, max_episode_steps, progress_bar)
   summary.update(checkpoint=pretrained.PREFIX + policy.task,
                  step=config['step'])
   return summary, policy, config, task_kwargs
 
 
-def save_video(path, predict, config, task_kwargs, seed, max_steps=None):
+def save_video(path, predict, config, task_kwargs, seed, max_steps=None,
+               progress_bar=False):
   """The first evaluation episode (same seed) as an MP4."""
-  from dexdlo_suite import rendering  # pylint: disable=g-import-not-at-top
-  import numpy as np  # pylint: disable=g-import-not-at-top
-  from dexdlo_suite import gym_env  # pylint: disable=g-import-not-at-top
-  from dexdlo_suite import suite  # pylint: disable=g-import-not-at-top
+  # pylint: disable=g-import-not-at-top
+  import numpy as np
+  from . import progress
+  from dexdlo_suite import gym_env
+  from dexdlo_suite import rendering
+  from dexdlo_suite import suite
+  # pylint: enable=g-import-not-at-top
   dm_env = suite.load('dexdlo', config['task'], task_kwargs=task_kwargs,
                       environment_kwargs={'random_state': seed})
   # Same first episode as the evaluation's (its first reset used `seed`).
   dm_env.random_state.set_state(np.random.RandomState(seed).get_state())
   policy = gym_env.DmEnvPolicy(dm_env, predict)
-  info = rendering.render_episode_video(
-      dm_env, policy, path, camera='front', width=480, height=480, fps=30,
-      shadows=False, max_steps=max_steps)
+  with progress.bar('video frames', total=None, enabled=progress_bar) as bar:
+    info = rendering.render_episode_video(
+        dm_env, policy, path, camera='front', width=480, height=480, fps=30,
+        shadows=False, max_steps=max_steps, progress=bar.update)
   dm_env.close()
   print(f'Video: {path} ({info})')
   return info
@@ -190,12 +209,13 @@ def main(argv):
   for index, (evaluate, path) in enumerate(runs):
     summary, predict, config, task_kwargs = evaluate(
         path, _EPISODES.value, _SEED.value, _INITIAL_SUCCESSES.value,
-        _MAX_EPISODE_STEPS.value)
+        _MAX_EPISODE_STEPS.value, _PROGRESS_BAR.value)
     summaries.append(summary)
     if index == 0 and _VIDEO.value:
       summary['video'] = save_video(_VIDEO.value, predict, config,
                                     task_kwargs, _SEED.value,
-                                    summary['max_episode_steps'])
+                                    summary['max_episode_steps'],
+                                    _PROGRESS_BAR.value)
   print(format_table(summaries))
   if _OUTPUT.value:
     with open(_OUTPUT.value, 'w') as file:

@@ -8,7 +8,8 @@ r"""Renders episodes of a policy as an MP4, or one frame as a PNG, offscreen.
 
 No window and no viewer process: MUJOCO_GL is honoured when set, else EGL
 and then OSMesa are tried. With none working the program exits with the
-Debian packages to install.
+Debian packages to install. A video's frames are counted by a progress bar
+when stdout and stderr are terminals (agents.progress).
 """
 
 import os
@@ -18,6 +19,7 @@ from absl import app
 from absl import flags
 
 from . import pretrained
+from . import progress
 from dexdlo_suite import rendering
 
 _TASK = flags.DEFINE_string('task', 'grab_right', 'Task name.')
@@ -45,6 +47,9 @@ _MAX_STEPS = flags.DEFINE_integer(
 _SHADOWS = flags.DEFINE_bool('shadows', False, 'Cast shadows (slow in '
                              'software rendering).')
 _OVERLAY = flags.DEFINE_bool('overlay', True, 'Draw the status text.')
+_PROGRESS_BAR = flags.DEFINE_bool(
+    'progress_bar', True, 'Show a progress bar of the video\'s frames (rich, '
+    'as training\'s); never drawn unless stdout and stderr are terminals.')
 _BENCHMARK_FRAMES = flags.DEFINE_integer(
     'benchmark_frames', 0, 'If > 0: render this many frames of the reset '
     'scene (--camera, --width, --height, --shadows; no physics, no video) '
@@ -163,11 +168,13 @@ def main(argv):
     if _OUTPUT.value:
       policy = make_policy(_POLICY.value, env, policy_seed)
       fps = int(_FPS.value) if float(_FPS.value).is_integer() else _FPS.value
-      result = rendering.render_episodes_video(
-          env, policy, _OUTPUT.value, episodes=_EPISODES.value,
-          camera=_CAMERA.value, width=_WIDTH.value, height=_HEIGHT.value,
-          fps=fps, shadows=_SHADOWS.value, max_steps=_MAX_STEPS.value,
-          overlay=_OVERLAY.value, title=_TASK.value)
+      with progress.bar('frames', total=None,
+                        enabled=_PROGRESS_BAR.value) as bar:
+        result = rendering.render_episodes_video(
+            env, policy, _OUTPUT.value, episodes=_EPISODES.value,
+            camera=_CAMERA.value, width=_WIDTH.value, height=_HEIGHT.value,
+            fps=fps, shadows=_SHADOWS.value, max_steps=_MAX_STEPS.value,
+            overlay=_OVERLAY.value, title=_TASK.value, progress=bar.update)
       print(f'Wrote {_OUTPUT.value}: {result["frames"]} frames at {fps} fps, '
             f'{_WIDTH.value}x{_HEIGHT.value}, {_CAMERA.value}, '
             f'MUJOCO_GL={backend}.')

@@ -373,8 +373,15 @@ class _Recorder:
 
 def render_episodes_video(env, policy, path, episodes=1, camera='front',
                           width=480, height=480, fps=30, shadows=False,
-                          max_steps=None, overlay=True, title=None):
+                          max_steps=None, overlay=True, title=None,
+                          progress=None):
   """Renders `episodes` consecutive episodes into one MP4 (H.264, yuv420p).
+
+  `progress`, if given, is called as `progress(frames_done, frames_total)`
+  after each frame is written and at each episode's end. `frames_total`
+  counts every episode as running to its step limit (or `max_steps`) and
+  drops by the frames an episode did not need when it ends early, so it is
+  exact once the last episode ends.
 
   Returns a dict: frames, fps, width, height, path, and `episodes` (one
   dict per episode: frames, steps, success, failure, distance, return).
@@ -400,10 +407,25 @@ def render_episodes_video(env, policy, path, episodes=1, camera='front',
       # +faststart: the index first, so browsers start playing at once.
       output_params=['-movflags', '+faststart'])
   writer.send(None)  # Starts ffmpeg.
+  limit = env.task.config.episode_steps
+  if max_steps is not None:
+    limit = min(limit, max_steps)
+  frames_per_episode = len(frame_steps(limit, env.control_timestep(), fps))
+  count = dict(done=0, total=episodes * frames_per_episode)
+
+  def emit(frame):
+    writer.send(frame)
+    count['done'] += 1
+    if progress is not None:
+      progress(count['done'], count['total'])
+
   summaries = []
   try:
     for _ in range(episodes):
-      summaries.append(recorder.run_episode(policy, writer.send, max_steps))
+      summaries.append(recorder.run_episode(policy, emit, max_steps))
+      count['total'] -= frames_per_episode - summaries[-1]['frames']
+      if progress is not None:
+        progress(count['done'], count['total'])
   finally:
     writer.close()
   return dict(path=path, fps=fps, width=width, height=height,
@@ -412,7 +434,7 @@ def render_episodes_video(env, policy, path, episodes=1, camera='front',
 
 def render_episode_video(env, policy, path, camera='front', width=480,
                          height=480, fps=30, shadows=False, max_steps=None,
-                         overlay=True, title=None):
+                         overlay=True, title=None, progress=None):
   """Runs one episode of `policy` in `env` and writes it as an MP4.
 
   Args:
@@ -427,6 +449,8 @@ def render_episode_video(env, policy, path, camera='front', width=480,
     max_steps: stop after this many control steps (None: the episode's end).
     overlay: draw the status text.
     title: overlay's task label (default: the task class and X).
+    progress: called as `progress(frames_done, frames_total)`; see
+      `render_episodes_video`.
 
   Returns:
     dict with frames, fps, width, height, steps, success, failure,
@@ -435,7 +459,7 @@ def render_episode_video(env, policy, path, camera='front', width=480,
   result = render_episodes_video(
       env, policy, path, episodes=1, camera=camera, width=width,
       height=height, fps=fps, shadows=shadows, max_steps=max_steps,
-      overlay=overlay, title=title)
+      overlay=overlay, title=title, progress=progress)
   episode = result.pop('episodes')[0]
   episode.pop('frames')
   result.update(episode)

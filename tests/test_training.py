@@ -17,6 +17,7 @@ import pytest
 
 from agents import common
 from agents import curves
+import terminal
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ROLLOUT = 128  # --ppo_n_steps with one env: steps per PPO iteration.
@@ -125,6 +126,9 @@ def test_evaluate_reads_a_checkpoint_and_writes_json(trained, tmp_path):
                   f'--output={output}')
     assert result.returncode == 0, result.stderr[-3000:]
     assert 'success rate' in result.stdout and 'grab_right' in result.stdout
+    # Piped output: no progress bar, no control characters.
+    assert terminal.BAR_CHARACTER not in result.stdout + result.stderr
+    assert '\x1b[' not in result.stdout + result.stderr
     with open(output) as file:
       outputs.append(json.load(file)['results'])
   (summary,) = outputs[0]
@@ -136,6 +140,22 @@ def test_evaluate_reads_a_checkpoint_and_writes_json(trained, tmp_path):
   assert np.isclose(summary['mean_reward'],
                     np.mean([e['reward'] for e in summary['per_episode']]))
   assert outputs[0] == outputs[1]  # Deterministic policy, seeded env.
+
+
+def test_evaluate_on_a_terminal_counts_episodes_and_video_frames(trained,
+                                                                  tmp_path):
+  logdir, _ = trained
+  status, output = terminal.run(
+      [sys.executable, '-m', 'agents.evaluate', f'--checkpoint={logdir}',
+       '--episodes=2', '--max_episode_steps=10',
+       f'--video={tmp_path / "v.mp4"}'],
+      cwd=REPO, env=_env(), timeout=240)
+  assert status == 0, output[-3000:]
+  assert 'success rate' in output
+  assert terminal.BAR_CHARACTER in output
+  assert 'grab_right episodes' in output and '2/2' in output
+  # 10 steps at 30 fps: frames at steps 0, 4, 7 and 10.
+  assert 'video frames' in output and '4/4' in output
 
 
 def test_a_run_records_its_command_and_commit(trained):

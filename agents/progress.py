@@ -1,0 +1,84 @@
+"""Progress bars of the binaries: evaluate's episodes, render's frames.
+
+They are rich bars, as training's (`agents.train --progress_bar`, drawn by
+Stable-Baselines3 through tqdm's rich front end), and they are drawn only
+for a person watching: when stdout and stderr are both terminals (and rich
+finds stderr interactive: not TERM=dumb). Piped, redirected or captured
+output gets no bar and no control characters at all. The bar goes to
+stderr, so stdout holds only the results.
+
+  with progress.bar('grab_right episodes', total=10) as bar:
+    for _ in range(10):
+      ...
+      bar.advance()
+"""
+
+import contextlib
+import sys
+
+
+def shown(enabled=True):
+  """Whether a bar is drawn: `enabled` (the --progress_bar flag), both
+  stdout and stderr terminals, and rich installed."""
+  if not enabled:
+    return False
+  try:
+    if not (sys.stdout.isatty() and sys.stderr.isatty()):
+      return False
+  except (AttributeError, ValueError):  # No stream, or a closed one.
+    return False
+  try:
+    from rich.console import Console  # pylint: disable=g-import-not-at-top
+  except ImportError:
+    return False
+  return Console(file=sys.stderr).is_interactive
+
+
+class _NoBar:
+  """What `bar` yields when no bar is drawn: every update does nothing."""
+
+  def advance(self, amount=1):
+    del amount
+
+  def update(self, completed, total=None):
+    del completed, total
+
+
+class _Bar:
+
+  def __init__(self, progress, task):
+    self._progress, self._task = progress, task
+
+  def advance(self, amount=1):
+    self._progress.advance(self._task, amount)
+
+  def update(self, completed, total=None):
+    """Sets the count done, and the total when it changes (None: keep)."""
+    self._progress.update(self._task, completed=completed, total=total)
+
+
+@contextlib.contextmanager
+def bar(description, total, enabled=True):
+  """Yields a bar with `advance(amount=1)` and `update(completed, total)`;
+  draws it on stderr while the block runs when `shown(enabled)`."""
+  if not shown(enabled):
+    yield _NoBar()
+    return
+  # pylint: disable=g-import-not-at-top
+  from rich import progress as rich_progress
+  from rich.console import Console
+  # pylint: enable=g-import-not-at-top
+  columns = (  # tqdm.rich's: what training's bar shows.
+      rich_progress.TextColumn('[progress.description]{task.description}'),
+      rich_progress.BarColumn(),
+      rich_progress.TaskProgressColumn(),
+      rich_progress.MofNCompleteColumn(),
+      rich_progress.TextColumn('['), rich_progress.TimeElapsedColumn(),
+      rich_progress.TextColumn('<'), rich_progress.TimeRemainingColumn(),
+      rich_progress.TextColumn(']'))
+  # stdout is left alone (the results); what else is written to stderr
+  # meanwhile (warnings, logs) is printed above the bar.
+  with rich_progress.Progress(*columns, console=Console(file=sys.stderr),
+                              redirect_stdout=False,
+                              redirect_stderr=True) as progress:
+    yield _Bar(progress, progress.add_task(description, total=total))
