@@ -78,6 +78,10 @@ _PPO_BATCH_SIZE = flags.DEFINE_integer(
 _PPO_N_EPOCHS = flags.DEFINE_integer(
     'ppo_n_epochs', None, 'Deviation: PPO epochs per iteration; default: '
     'SB3\'s 10.', lower_bound=1)
+_PPO_USE_SDE = flags.DEFINE_bool(
+    'ppo_use_sde', False, 'Deviation: PPO with generalized state-dependent '
+    'exploration (SB3 use_sde, noise resampled once per rollout) instead of '
+    'independent Gaussian noise at every step; default: SB3\'s False.')
 _DEVICE = flags.DEFINE_string('device', 'auto', 'torch device (SB3 default: '
                               'auto).')
 _PROGRESS_BAR = flags.DEFINE_bool('progress_bar', True,
@@ -117,6 +121,8 @@ def ppo_kwargs_from_flags():
     kwargs['batch_size'] = _PPO_BATCH_SIZE.value
   if _PPO_N_EPOCHS.value is not None:
     kwargs['n_epochs'] = _PPO_N_EPOCHS.value
+  if _PPO_USE_SDE.value:
+    kwargs['use_sde'] = True
   return kwargs
 
 

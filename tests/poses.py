@@ -1,8 +1,13 @@
-"""Fixed hand poses that the tests hold, as joint targets (rad) by actuator.
+"""Hand motions that the tests play: fixed poses and periodic gaits.
 
-`target` turns one into an action (every actuator not named at 0, all
-clipped into the actuators' ranges).
+A pose is joint targets (rad) by actuator; `target` turns one into an action
+(every actuator not named at 0, all clipped into the actuators' ranges). A
+gait is a periodic target per actuator; `gait_target` gives its action at a
+control step.
 """
+
+import json
+import os
 
 import numpy as np
 
@@ -22,3 +27,14 @@ def target(env, joint_targets):
   for name, value in joint_targets.items():
     action[hand_consts.ACTUATOR_NAMES.index(name)] = value
   return np.clip(action, spec.minimum, spec.maximum)
+
+
+def load_gaits():
+  """Open-loop periodic hand gaits by task (`data/hand_gaits.json`), as
+  `python -m agents.gait_search --task=<task>
+  --output=tests/data/hand_gaits.json` finds them: play one with
+  `agents.gait_search.gait_action`."""
+  with open(os.path.join(os.path.dirname(__file__), 'data',
+                         'hand_gaits.json')) as f:
+    return json.load(f)
+

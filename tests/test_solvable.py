@@ -10,6 +10,7 @@ in the default suite). Where the tasks start is derived from the distances
 the paper reports (see the task modules).
 """
 
+from agents import gait_search
 import numpy as np
 import poses
 import pytest
@@ -197,3 +198,44 @@ def test_zero_and_random_policies_rarely_succeed(task_name, policy,
       timestep = env.step(action)
     successes += env.task.success
   assert successes <= 1
+
+
+@pytest.mark.parametrize('task_name', ['grab_right', 'grab_left'])
+def test_the_hand_alone_grabs_and_the_papers_reward_pays_it(task_name):
+  """No external force: an open-loop periodic gait of the hand (a stored
+  search result, `poses.load_gaits`) slides X into the palm, keeps the DLO
+  between thumb and index finger while doing so, and earns a positive
+  return under the paper's reward. A policy can learn the grabs."""
+  gait = poses.load_gaits()[task_name]
+  env = suite.load('dexdlo', task_name, task_kwargs={'randomize': False},
+                   environment_kwargs={'random_state': 0})
+  task = env.task
+  timestep = env.reset()
+  start = task.step_state.distance
+  episode_return, controlled, step = 0.0, 0, 0
+  while not timestep.last():
+    timestep = env.step(gait_search.gait_action(
+        env.action_spec(), gait, step, env.control_timestep()))
+    step += 1
+    episode_return += timestep.reward
+    controlled += task.step_state.controlled
+  assert task.success, (task.failure_reason, task.step_state.distance)
+  assert start - task.step_state.distance > PAPER_DISTANCES[task_name]
+  assert controlled > 0.9 * task.step_count
+  # The success bonus (100) is not what makes it positive: the reach terms
+  # alone pay more than they cost.
+  assert episode_return - rewards.SUCCESS_WEIGHT > 0
+
+
+def test_the_gait_search_is_seeded_and_keeps_its_best():
+  env = suite.load('dexdlo', 'grab_left', task_kwargs={'randomize': False},
+                   environment_kwargs={'random_state': 0})
+  found = [gait_search.search(env, np.random.default_rng(3), iterations=2,
+                              population=3, elite=1, episode_steps=15,
+                              log=lambda line: None) for _ in range(2)]
+  assert found[0] == found[1]
+  gait, result = found[0]
+  assert gait_search.play(env, gait, 15) == result
+  assert set(gait['mean']) == set(hand_consts.ACTUATOR_NAMES)
+  assert (gait_search.MIN_FREQUENCY_HZ <= gait['frequency_hz']
+          <= gait_search.MAX_FREQUENCY_HZ)
