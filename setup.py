@@ -15,8 +15,13 @@ The binaries in agents/ are installed as the package `dexdlo_suite_agents`
 scripts; in a checkout, `python -m agents.train` etc. run the same code.
 """
 
+import os
+
 import setuptools
 
+with open(os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                       'README.md'), encoding='utf-8') as readme:
+  LONG_DESCRIPTION = readme.read()
 AGENTS_PACKAGE = 'dexdlo_suite_agents'
 # Console script -> agents module; each module's `run()` calls absl's app.run.
 CONSOLE_SCRIPTS = {
@@ -32,6 +37,8 @@ setuptools.setup(
     version='0.1.0',
     description='DexDLO: goal-conditioned dexterous manipulation of '
                 'deformable linear objects, as a dm_control composer suite.',
+    long_description=LONG_DESCRIPTION,
+    long_description_content_type='text/markdown',
     packages=setuptools.find_packages(include=['dexdlo_suite*'])
     + ['dexdlo_suite.assets', AGENTS_PACKAGE],
     package_dir={'dexdlo_suite.assets': 'assets', AGENTS_PACKAGE: 'agents'},
@@ -71,6 +78,10 @@ setuptools.setup(
         ],
         'test': [
             'pytest>=8',
+            # tests/test_packaging.py builds the sdist and the wheel with
+            # this environment's setuptools (python -m build --no-isolation).
+            'build>=1.2',
+            'setuptools>=70.1',  # bdist_wheel built in.
         ],
     },
 )

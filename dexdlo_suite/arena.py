@@ -5,10 +5,14 @@ import os
 
 from dm_control import composer
 
-_ARENA_XML = os.path.join(os.path.dirname(os.path.dirname(__file__)),
-                          'assets', 'arena.xml')
-if not os.path.isfile(_ARENA_XML):  # Installed: assets ship in the package.
-  _ARENA_XML = os.path.join(os.path.dirname(__file__), 'assets', 'arena.xml')
+# Installed, the assets ship in the package (setup.py's package_data); in a
+# checkout they are the repository's assets/. The package's copy is looked
+# for first, so that an installed suite never reads an `assets/` folder that
+# happens to lie beside it in site-packages.
+_ARENA_XML = os.path.join(os.path.dirname(__file__), 'assets', 'arena.xml')
+if not os.path.isfile(_ARENA_XML):
+  _ARENA_XML = os.path.join(os.path.dirname(os.path.dirname(__file__)),
+                            'assets', 'arena.xml')
 
 CAMERAS = ('front', 'wide', 'top', 'side')
 
