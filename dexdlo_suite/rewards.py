@@ -2,7 +2,13 @@
 
 Paper Sec. "DexDLO Framework", "Reward Function":
   r = r_reach + r_disabled + r_success + r_failure.
+
+`step_outcome` composes them into one control step's bookkeeping
+(`EpisodeStatus`): the task measures, this module decides.
 """
+
+import dataclasses
+from typing import Mapping, Optional
 
 import numpy as np
 
@@ -96,3 +102,75 @@ def is_dropped_by(highest_keypoint, nearest_palm, floor_height,
   if highest_keypoint - floor_height < DROP_FLOOR_CLEARANCE:
     return True
   return bool(palm_rule_armed and nearest_palm > DROP_PALM_DISTANCE)
+
+
+@dataclasses.dataclass(frozen=True)
+class EpisodeStatus:
+  """An episode's bookkeeping after a control step (`EpisodeStatus()` at
+  reset, before the first measurement)."""
+  steps: int = 0  # control steps taken
+  success_streak: int = 0  # consecutive steps counting toward success
+  disabled_streak: int = 0  # consecutive disabled steps (with r_disabled)
+  palm_rule_armed: bool = False  # see `palm_rule_armed`
+  success: bool = False
+  failure: bool = False
+  # 'dropped', 'disabled_too_long', 'physics_divergence', or None.
+  failure_reason: Optional[str] = None
+  divergence_cause: Optional[str] = None  # what a divergence was
+  reward_terms: Mapping[str, float] = dataclasses.field(default_factory=dict)
+  reward: float = 0.0
+
+
+def step_outcome(previous, state, status, config, gated=True,
+                 disabled_terms=True):
+  """The `EpisodeStatus` after one control step, from what was measured.
+
+  Args:
+    previous: the previous step's measurement (its `distance` is used).
+    state: this step's measurement: `distance` (||X - G||, m), `controlled`,
+      `disabled`, `highest_keypoint` (z, m) and `nearest_palm` (m).
+    status: the `EpisodeStatus` before this step.
+    config: the task's `success_distance`, `success_needs_control` and
+      `floor_height`.
+    gated: pay the positive reach reward only when controlled (False: the
+      `no_controlled_gating` ablation).
+    disabled_terms: r_disabled and the disabled failure apply (False: the
+      `no_disabled` ablation).
+  """
+  armed = palm_rule_armed(status.palm_rule_armed, state.nearest_palm)
+  success_streak = (status.success_streak + 1 if counts_toward_success(
+      state.distance, config.success_distance, state.controlled,
+      config.success_needs_control) else 0)
+  disabled_streak = (status.disabled_streak + 1
+                     if state.disabled and disabled_terms else 0)
+  success = success_streak > SUCCESS_DWELL_STEPS
+  dropped = is_dropped_by(state.highest_keypoint, state.nearest_palm,
+                          config.floor_height, armed)
+  too_long_disabled = disabled_streak > DISABLED_LIMIT_STEPS
+  failure = (not success) and (dropped or too_long_disabled)
+  failure_reason = status.failure_reason
+  if failure:
+    failure_reason = 'dropped' if dropped else 'disabled_too_long'
+  terms = {
+      'reach': reach_reward(previous.distance, state.distance,
+                            state.controlled, gated),
+      'disabled': disabled_reward(state.disabled) if disabled_terms else 0.0,
+      'success': success_reward(success),
+      'failure': failure_reward(failure),
+  }
+  return EpisodeStatus(
+      steps=status.steps + 1, success_streak=success_streak,
+      disabled_streak=disabled_streak, palm_rule_armed=armed,
+      success=success, failure=failure, failure_reason=failure_reason,
+      reward_terms=terms, reward=float(sum(terms.values())))
+
+
+def diverged_outcome(status, cause):
+  """The `EpisodeStatus` of a step whose physics diverged: a failure with
+  reward 0 (as composer gives when it catches a PhysicsError)."""
+  return dataclasses.replace(
+      status, steps=status.steps + 1, success=False, failure=True,
+      failure_reason='physics_divergence', divergence_cause=cause,
+      reward_terms={'reach': 0.0, 'disabled': 0.0, 'success': 0.0,
+                    'failure': 0.0},
+      reward=0.0)

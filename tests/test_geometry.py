@@ -1,5 +1,7 @@
 """Constructed states for the contact-state surfaces and reward terms."""
 
+import types
+
 import numpy as np
 import pytest
 
@@ -162,3 +164,74 @@ class TestRewardTerms:
     assert armed
     far = _line([0, -0.7, 0.15], [0, 0.7, 0.15])
     assert rewards.is_dropped(far, np.zeros(3), -0.6, palm_rule_armed=armed)
+
+
+class TestStepOutcome:
+  """`rewards.step_outcome` on constructed measurements."""
+
+  CONFIG = types.SimpleNamespace(success_distance=0.08, floor_height=-0.12,
+                                 success_needs_control=False)
+
+  @staticmethod
+  def measured(distance=0.5, controlled=False, disabled=False,
+               highest_keypoint=0.1, nearest_palm=0.05):
+    return types.SimpleNamespace(
+        distance=distance, controlled=controlled, disabled=disabled,
+        highest_keypoint=highest_keypoint, nearest_palm=nearest_palm)
+
+  def run(self, states, config=None, **settings):
+    status = rewards.EpisodeStatus()
+    statuses = []
+    for previous, state in zip(states, states[1:]):
+      status = rewards.step_outcome(previous, state, status,
+                                    config or self.CONFIG, **settings)
+      statuses.append(status)
+    return statuses
+
+  def test_success_on_the_sixth_step_within_d(self):
+    statuses = self.run([self.measured(0.5)] + [self.measured(0.05)] * 6)
+    assert [s.success for s in statuses] == [False] * 5 + [True]
+    assert statuses[-1].reward_terms['success'] == 100.0
+    assert statuses[-1].steps == 6
+    assert statuses[-1].reward == pytest.approx(
+        sum(statuses[-1].reward_terms.values()))
+
+  def test_leaving_d_restarts_the_dwell(self):
+    inside, outside = self.measured(0.05), self.measured(0.09)
+    statuses = self.run([inside] * 5 + [outside] + [inside] * 5)
+    assert not any(s.success for s in statuses)
+    assert statuses[-1].success_streak == 5
+
+  def test_bend_counts_only_controlled_steps(self):
+    config = types.SimpleNamespace(**{**vars(self.CONFIG),
+                                      'success_needs_control': True})
+    loose = self.run([self.measured(0.01)] * 7, config)
+    held = self.run([self.measured(0.01, controlled=True)] * 7, config)
+    assert not loose[-1].success and held[-1].success
+
+  def test_drops_by_the_floor_and_by_the_armed_palm_rule(self):
+    on_floor = self.run([self.measured(), self.measured(
+        highest_keypoint=self.CONFIG.floor_height + 0.04)])
+    assert on_floor[-1].failure_reason == 'dropped'
+    # Falling from 12 cm: not armed, not dropped; once within 10 cm,
+    # moving away is a drop.
+    falling = self.run([self.measured(nearest_palm=d)
+                        for d in (0.12, 0.12, 0.11, 0.09, 0.11)])
+    assert [s.palm_rule_armed for s in falling] == [False, False, True, True]
+    assert [s.failure for s in falling] == [False, False, False, True]
+    assert falling[-1].reward_terms['failure'] == -100.0
+
+  def test_a_drop_on_the_step_of_success_is_not_a_failure(self):
+    dropped = self.measured(0.05, nearest_palm=0.2)
+    before = self.run([self.measured(0.05)] * 5 + [dropped])  # 5th step
+    assert before[-1].failure and not before[-1].success
+    on = self.run([self.measured(0.05)] * 6 + [dropped])  # 6th step
+    assert on[-1].success and not on[-1].failure
+
+  def test_divergence_is_a_failure_with_zero_reward(self):
+    status = rewards.diverged_outcome(rewards.EpisodeStatus(steps=3),
+                                      'non-finite state')
+    assert (status.failure, status.success, status.steps) == (True, False, 4)
+    assert status.failure_reason == 'physics_divergence'
+    assert status.divergence_cause == 'non-finite state'
+    assert status.reward == 0.0 and set(status.reward_terms.values()) == {0.0}

@@ -2,6 +2,7 @@
 (paper Sec. "Experiment Setup" and "Ablation Studies")."""
 
 import json
+import types
 
 from dm_control import composer
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 from dexdlo_suite import dlo as dlo_module
 from dexdlo_suite import environment
 from dexdlo_suite import randomization as rnd
+from dexdlo_suite import rewards
 from dexdlo_suite import suite
 from dexdlo_suite.tasks import base
 from dexdlo_suite.tasks import grab
@@ -492,14 +494,6 @@ def test_observation_ablations_change_exactly_their_observables():
           full_sizes[n] for n in names) - 16 * (3 + 5)
 
 
-def _step_on(task, physics, previous, state):
-  """Runs the task's reward and failure logic on constructed states."""
-  task._step_state = previous  # pylint: disable=protected-access
-  task._measure = lambda physics, random_state=None: state  # pylint: disable=protected-access
-  task.after_step(physics, np.random.RandomState(0))
-  return task.reward_terms
-
-
 @pytest.mark.parametrize('ablations, gated, disabled', [
     ((), True, True),
     (('no_controlled_gating',), False, True),
@@ -507,34 +501,42 @@ def _step_on(task, physics, previous, state):
     (('no_controlled_gating', 'no_disabled'), False, False),
 ])
 def test_reward_ablations_on_a_constructed_state(ablations, gated, disabled):
+  """The task's ablation settings reach `rewards.step_outcome`, which is
+  run here on constructed states."""
   task = grab.Grab(grab.grab_config(grab.RIGHT_KEYPOINT),
                    reward_ablations=ablations)
-  env = environment.Environment(task, recompile_mjcf_every_episode=False)
-  env.reset()
   assert task.reward_ablations == tuple(ablations)
-  real = task.step_state
+  settings = dict(gated=gated, disabled_terms=disabled)
 
   def state(distance, controlled, is_disabled):
-    return base.StepState(hand_qpos=real.hand_qpos, hand_qvel=real.hand_qvel,
-                          keypoints=real.keypoints, fingertips=real.fingertips,
-                          palm=real.palm, distance=distance,
-                          controlled=controlled, disabled=is_disabled)
+    # On the hand (5 cm from the palm), well above the floor.
+    return types.SimpleNamespace(distance=distance, controlled=controlled,
+                                 disabled=is_disabled, highest_keypoint=0.3,
+                                 nearest_palm=0.05)
 
+  start = rewards.EpisodeStatus()
   # X moves 0.1 m closer to G without being controlled, in the disabled
   # state.
-  terms = _step_on(task, env.physics, state(0.5, False, True),
-                   state(0.4, False, True))
-  assert terms['reach'] == pytest.approx(0.0 if gated else 10.0)
-  assert terms['disabled'] == (-1.0 if disabled else 0.0)
+  status = rewards.step_outcome(state(0.5, False, True),
+                                state(0.4, False, True), start, task.config,
+                                **settings)
+  assert status.reward_terms['reach'] == pytest.approx(
+      0.0 if gated else 10.0)
+  assert status.reward_terms['disabled'] == (-1.0 if disabled else 0.0)
   # Moving away is always paid.
-  terms = _step_on(task, env.physics, state(0.4, False, True),
-                   state(0.5, False, True))
-  assert terms['reach'] == pytest.approx(-10.0)
+  status = rewards.step_outcome(state(0.4, False, True),
+                                state(0.5, False, True), start, task.config,
+                                **settings)
+  assert status.reward_terms['reach'] == pytest.approx(-10.0)
   # Disabled for more than 50 steps fails only with r_disabled's condition.
-  for _ in range(50):
-    _step_on(task, env.physics, state(0.5, True, True),
-             state(0.5, True, True))
-  assert task.failure == disabled
+  status = start
+  for _ in range(51):
+    assert not status.failure
+    status = rewards.step_outcome(state(0.5, True, True),
+                                  state(0.5, True, True), status,
+                                  task.config, **settings)
+  assert status.failure == disabled
+  assert status.failure_reason == ('disabled_too_long' if disabled else None)
 
 
 def test_unknown_ablation_names_raise():

@@ -32,7 +32,7 @@ the compiled model in place (`update_model_in_place`) or recompile; the rest
 import dataclasses
 import logging
 import math
-from typing import Optional
+from typing import Dict, Optional
 
 from dm_control import composer
 from dm_control import mjcf
@@ -124,15 +124,22 @@ class TaskConfig:
 
 @dataclasses.dataclass
 class StepState:
-  """What the last control step measured; read by observables and reward."""
+  """What the last control step measured: the true state, which the reward
+  reads (`rewards.step_outcome`), and the observation values, as a robot
+  would see them, which the observables return."""
   hand_qpos: np.ndarray
   hand_qvel: np.ndarray
   keypoints: np.ndarray
   fingertips: np.ndarray
   palm: np.ndarray
-  distance: float
+  distance: float  # ||X - G||, m (bend: the height difference).
   controlled: bool
   disabled: bool
+  highest_keypoint: float  # z, m (the floor drop rule).
+  nearest_palm: float  # nearest keypoint to the palm, m (the palm rule).
+  # Observable name -> value; fresh arrays each step.
+  observation: Dict[str, np.ndarray] = dataclasses.field(
+      default_factory=dict)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -223,6 +230,7 @@ class DLOGoalTask(composer.Task):
     self._task_observables = self._build_task_observables()
     self._goal = np.zeros(3)
     self._step_state = None
+    self._status = rewards.EpisodeStatus()
     self._reshaper = None  # See `keep_compiled_model`.
 
   # --- What a concrete task may add or override. ---
@@ -526,19 +534,11 @@ class DLOGoalTask(composer.Task):
     self._goal_marker.set_pose(physics, position=self._goal)
     physics.forward()
     self._previous_target = physics.data.ctrl[self._actuator_ids].copy()
-    self._step_count = 0
-    self._success_streak = 0
-    self._disabled_streak = 0
-    self._palm_rule_armed = False
-    self._success = False
-    self._failure = False
-    self._failure_reason = None
-    self._divergence_cause = None
     self._warning_bytes = self._warning_numbers(physics).tobytes()
-    self._reward = 0.0
-    self._reward_terms = {}
     self._step_state = self._measure(physics, random_state)
-    self._update_palm_rule()
+    self._status = rewards.EpisodeStatus(
+        palm_rule_armed=rewards.palm_rule_armed(
+            False, self._step_state.nearest_palm))
 
   def _place_hand(self, physics, base_offset):
     self._hand.set_pose(physics, position=np.asarray(base_offset, float))
@@ -635,45 +635,18 @@ class DLOGoalTask(composer.Task):
     self._previous_target = target
 
   def after_step(self, physics, random_state):
-    previous = self._step_state
-    self._step_count += 1
+    previous, status = self._step_state, self._status
     divergence = self._divergence(physics)
     if divergence:
-      self._end_diverged_episode(divergence)
+      _log_divergence(divergence)
+      self._status = rewards.diverged_outcome(status, divergence)
       return
-    state = self._measure(physics, random_state)
-    self._step_state = state
-    self._update_palm_rule()
-    cfg = self._config
-    self._success_streak = (
-        self._success_streak + 1 if rewards.counts_toward_success(
-            state.distance, cfg.success_distance, state.controlled,
-            cfg.success_needs_control) else 0)
-    self._disabled_streak = (self._disabled_streak + 1
-                             if state.disabled and self._disabled_terms else 0)
-    was_success = self._success
-    self._success = self._success_streak > rewards.SUCCESS_DWELL_STEPS
-    if self._success and not was_success:
+    self._step_state = self._measure(physics, random_state)
+    self._status = rewards.step_outcome(
+        previous, self._step_state, status, self._config,
+        gated=self._reach_gating, disabled_terms=self._disabled_terms)
+    if self._status.success and not status.success:
       self._curriculum.successes += 1
-    # rewards.is_dropped, from the two numbers `_measure` computed.
-    dropped = rewards.is_dropped_by(self._highest_keypoint,
-                                    self._nearest_palm_distance,
-                                    cfg.floor_height, self._palm_rule_armed)
-    too_long_disabled = self._disabled_streak > rewards.DISABLED_LIMIT_STEPS
-    self._failure = (not self._success) and (dropped or too_long_disabled)
-    if self._failure:
-      self._failure_reason = 'dropped' if dropped else 'disabled_too_long'
-    terms = {
-        'reach': rewards.reach_reward(previous.distance, state.distance,
-                                      state.controlled, self._reach_gating),
-        'disabled': (rewards.disabled_reward(state.disabled)
-                     if self._disabled_terms else 0.0),
-        'success': rewards.success_reward(self._success),
-        'failure': rewards.failure_reward(self._failure),
-    }
-    self._reward_terms = terms
-    self._reward = float(sum(terms.values()))
-    self._dropped = dropped
 
   def _warning_numbers(self, physics):
     """physics.data.warning.number (see `_data_views`)."""
@@ -724,34 +697,9 @@ class DLOGoalTask(composer.Task):
       return f'speed above {MAX_STATE_SPEED:g}'
     return None
 
-  def _end_diverged_episode(self, cause):
-    """Ends the episode as a failure without trusting the state: the
-    observation repeats the last healthy step, the reward is 0 (as composer
-    gives when it catches a PhysicsError), the discount 0."""
-    global _DIVERGENCE_LOGGED
-    if not _DIVERGENCE_LOGGED:
-      logging.warning('Physics diverged (%s): the episode ends as a failure '
-                      "(failure_reason 'physics_divergence'); the next reset "
-                      'starts a healthy episode. Logged once per process.',
-                      cause)
-      _DIVERGENCE_LOGGED = True
-    self._success = False
-    self._failure = True
-    self._failure_reason = 'physics_divergence'
-    self._divergence_cause = cause
-    self._reward_terms = {'reach': 0.0, 'disabled': 0.0, 'success': 0.0,
-                          'failure': 0.0}
-    self._reward = 0.0
-
-  def _update_palm_rule(self):
-    """Arms the palm-distance drop rule (`rewards.palm_rule_armed`)."""
-    self._palm_rule_armed = rewards.palm_rule_armed(
-        self._palm_rule_armed, self._nearest_palm_distance)
-
   def _measure(self, physics, random_state=None):
-    """The `StepState` of now; also computes every observable's value once
-    (`_observation_values`, fresh arrays each step, which the observables
-    return and composer copies), and the two numbers of the drop rules.
+    """The `StepState` of now, every observable's value included (fresh
+    arrays each step, which the observables return and composer copies).
 
     The state (reward, success, failure) is the true one. The observation
     is what a robot would see: when the episode has noise, the raw
@@ -762,7 +710,8 @@ class DLOGoalTask(composer.Task):
     views = self._data_views(physics)
     n, f = self._num_keypoints, self._num_fingertips
     (sites, controlled, disabled, palm_vectors, palm_distances,
-     fingertip_distances) = self._measure_geometry(views.site_xpos)
+     fingertip_distances, highest_keypoint,
+     nearest_palm) = self._measure_geometry(views.site_xpos)
     keypoints = sites[:n]
     controlled_keypoint = keypoints[self._config.controlled_keypoint]
     state = StepState(
@@ -773,7 +722,9 @@ class DLOGoalTask(composer.Task):
         palm=sites[n + f],
         distance=self.goal_distance(controlled_keypoint, self._goal),
         controlled=controlled,
-        disabled=disabled)
+        disabled=disabled,
+        highest_keypoint=highest_keypoint,
+        nearest_palm=nearest_palm)
     noisy = self._noisy_measurements(state, random_state)
     if noisy is None:  # The derived values `_measure_geometry` computed.
       measured = (state.hand_qpos, state.hand_qvel, keypoints,
@@ -783,8 +734,7 @@ class DLOGoalTask(composer.Task):
       measured = noisy
       derived = geometry.hand_keypoint_observations(
           noisy[2][self._observed_slice], noisy[3], state.palm)
-    self._observation_values = self._observations(state, *measured,
-                                                   *derived)
+    state.observation = self._observations(state, *measured, *derived)
     return state
 
   def _noisy_measurements(self, state, random_state):
@@ -834,18 +784,19 @@ class DLOGoalTask(composer.Task):
     ids, layout, observed_rows, rows, height = self._measure_arguments
     sites = np.empty((len(ids), 3))
     out = np.empty(self._measure_out_size)
-    (controlled, disabled, self._highest_keypoint,
-     self._nearest_palm_distance) = self._compiled_measure(
+    (controlled, disabled, highest_keypoint,
+     nearest_palm) = self._compiled_measure(
          site_xpos, ids, sites, layout, observed_rows, rows, height, out)
     k = len(observed_rows)
     return (sites, controlled, disabled, out[:3 * k], out[3 * k:4 * k],
-            out[4 * k:])
+            out[4 * k:], highest_keypoint, nearest_palm)
 
   def _measure_geometry_numpy(self, site_xpos):
     """Gathers every measured site (`_measured_site_ids`, one gather) and
     returns them with the contact states, the palm-to-keypoint vectors and
     distances and the fingertip-keypoint distances (keypoint-major) of the
-    observed keypoints; sets the two numbers of the drop rules.
+    observed keypoints, and the two numbers of the drop rules (the highest
+    keypoint's z and the nearest keypoint's distance to the palm).
 
     The arithmetic is elementwise, or reduces the same axes of arrays of the
     same layout, as in the plain formulas, so the values are the same, bit
@@ -862,58 +813,64 @@ class DLOGoalTask(composer.Task):
             keypoints[self._observed_slice], sites[n:n + f], palm))
     # np.maximum.reduce is what ndarray.max calls (and so on), without the
     # Python wrapper.
-    self._highest_keypoint = np.maximum.reduce(keypoints[:, 2])
+    highest_keypoint = np.maximum.reduce(keypoints[:, 2])
     if self._observes_every_keypoint:
-      self._nearest_palm_distance = np.minimum.reduce(palm_distances)
+      nearest_palm = np.minimum.reduce(palm_distances)
     else:
       to_palm = keypoints - palm
-      self._nearest_palm_distance = np.minimum.reduce(np.sqrt(
+      nearest_palm = np.minimum.reduce(np.sqrt(
           np.add.reduce(to_palm * to_palm, axis=-1)))
     return (sites, controlled, disabled, palm_vectors, palm_distances,
-            fingertip_distances)
+            fingertip_distances, highest_keypoint, nearest_palm)
 
   def get_reward(self, physics):
     del physics
-    return self._reward
+    return self._status.reward
 
   def should_terminate_episode(self, physics):
     del physics
-    return (self._success or self._failure
-            or self._step_count >= self._config.episode_steps)
+    status = self._status
+    return (status.success or status.failure
+            or status.steps >= self._config.episode_steps)
 
   def get_discount(self, physics):
     del physics
-    return 0.0 if (self._success or self._failure) else 1.0
+    return 0.0 if (self._status.success or self._status.failure) else 1.0
 
   # --- Episode status (for info dicts, rendering and tests). ---
 
   @property
+  def status(self):
+    """The episode's `rewards.EpisodeStatus` after the last step."""
+    return self._status
+
+  @property
   def success(self):
-    return self._success
+    return self._status.success
 
   @property
   def failure(self):
-    return self._failure
+    return self._status.failure
 
   @property
   def failure_reason(self):
     """Why the episode failed: 'dropped', 'disabled_too_long',
     'physics_divergence', or None."""
-    return self._failure_reason
+    return self._status.failure_reason
 
   @property
   def divergence_cause(self):
     """For a 'physics_divergence' failure, what was detected."""
-    return self._divergence_cause
+    return self._status.divergence_cause
 
   @property
   def step_count(self):
-    return self._step_count
+    return self._status.steps
 
   @property
   def reward_terms(self):
     """The four reward terms of the last step."""
-    return dict(self._reward_terms)
+    return dict(self._status.reward_terms)
 
   # --- Observables (paper Table "Observation Space"). ---
 
@@ -931,7 +888,7 @@ class DLOGoalTask(composer.Task):
       # The value `_measure` computed at the last control step. Composer
       # copies what an observable returns, so observations never share
       # memory with the task's state or with each other.
-      return lambda physics: self._observation_values[name]
+      return lambda physics: self._step_state.observation[name]
 
     callables = {name: measured(name) for name in OBSERVATION_NAMES}
     callables['goal_position'] = lambda physics: self._goal.copy()
@@ -951,6 +908,17 @@ class DLOGoalTask(composer.Task):
       setattr(obs, environment.FRESH_ARRAY, True)
       observables[name] = obs
     return observables
+
+
+def _log_divergence(cause):
+  """Logs, once per process, that a diverged episode ends as a failure."""
+  global _DIVERGENCE_LOGGED
+  if not _DIVERGENCE_LOGGED:
+    logging.warning('Physics diverged (%s): the episode ends as a failure '
+                    "(failure_reason 'physics_divergence'); the next reset "
+                    'starts a healthy episode. Logged once per process.',
+                    cause)
+    _DIVERGENCE_LOGGED = True
 
 
 def _check_names(argument, names, valid):
