@@ -12,10 +12,18 @@ from typing import Mapping, Optional
 
 import numpy as np
 
-REACH_WEIGHT = 100.0  # lambda_1
-DISABLED_WEIGHT = -1.0  # lambda_2
-SUCCESS_WEIGHT = 100.0  # lambda_3
-FAILURE_WEIGHT = -100.0  # lambda_4
+
+@dataclasses.dataclass(frozen=True)
+class RewardWeights:
+  """lambda_1..lambda_4 (paper Sec. "Reward Function"); a task's
+  `TaskConfig.reward_weights`, so a reweighting is a config override."""
+  reach: float = 100.0  # lambda_1, per m of progress.
+  disabled: float = -1.0  # lambda_2, per disabled step.
+  success: float = 100.0  # lambda_3, once.
+  failure: float = -100.0  # lambda_4, once.
+
+
+PAPER_WEIGHTS = RewardWeights()
 
 # Success: ||X - G|| < d "for more than 5 timesteps without leaving": the
 # episode succeeds on the 6th consecutive control step inside d.
@@ -29,7 +37,8 @@ DROP_PALM_DISTANCE = 0.10
 DROP_FLOOR_CLEARANCE = 0.05
 
 
-def reach_reward(previous_distance, distance, controlled, gated=True):
+def reach_reward(previous_distance, distance, controlled, gated=True,
+                 weight=PAPER_WEIGHTS.reach):
   """r_reach = lambda_1 * Delta, Delta = ||X_{t-1} - G|| - ||X_t - G||.
 
   The positive part is paid only in the controlled state (1_controlled); a
@@ -39,22 +48,22 @@ def reach_reward(previous_distance, distance, controlled, gated=True):
   delta = previous_distance - distance
   if delta >= 0 and gated and not controlled:
     return 0.0
-  return REACH_WEIGHT * delta
+  return weight * delta
 
 
-def disabled_reward(disabled):
+def disabled_reward(disabled, weight=PAPER_WEIGHTS.disabled):
   """r_disabled = lambda_2 * 1_disabled."""
-  return DISABLED_WEIGHT * float(disabled)
+  return weight * float(disabled)
 
 
-def success_reward(success):
+def success_reward(success, weight=PAPER_WEIGHTS.success):
   """r_success = lambda_3 * 1_success."""
-  return SUCCESS_WEIGHT * float(success)
+  return weight * float(success)
 
 
-def failure_reward(failure):
+def failure_reward(failure, weight=PAPER_WEIGHTS.failure):
   """r_failure = lambda_4 * 1_failure."""
-  return FAILURE_WEIGHT * float(failure)
+  return weight * float(failure)
 
 
 def counts_toward_success(distance, success_distance, controlled,
@@ -130,8 +139,8 @@ def step_outcome(previous, state, status, config, gated=True,
     state: this step's measurement: `distance` (||X - G||, m), `controlled`,
       `disabled`, `highest_keypoint` (z, m) and `nearest_palm` (m).
     status: the `EpisodeStatus` before this step.
-    config: the task's `success_distance`, `success_needs_control` and
-      `floor_height`.
+    config: the task's `success_distance`, `success_needs_control`,
+      `floor_height` and `reward_weights`.
     gated: pay the positive reach reward only when controlled (False: the
       `no_controlled_gating` ablation).
     disabled_terms: r_disabled and the disabled failure apply (False: the
@@ -151,12 +160,14 @@ def step_outcome(previous, state, status, config, gated=True,
   failure_reason = status.failure_reason
   if failure:
     failure_reason = 'dropped' if dropped else 'disabled_too_long'
+  weights = config.reward_weights
   terms = {
       'reach': reach_reward(previous.distance, state.distance,
-                            state.controlled, gated),
-      'disabled': disabled_reward(state.disabled) if disabled_terms else 0.0,
-      'success': success_reward(success),
-      'failure': failure_reward(failure),
+                            state.controlled, gated, weights.reach),
+      'disabled': (disabled_reward(state.disabled, weights.disabled)
+                   if disabled_terms else 0.0),
+      'success': success_reward(success, weights.success),
+      'failure': failure_reward(failure, weights.failure),
   }
   return EpisodeStatus(
       steps=status.steps + 1, success_streak=success_streak,

@@ -18,39 +18,48 @@ from dm_control.utils import containers
 
 DOMAIN = 'dexdlo'
 
-# Each factory takes the task keyword arguments and returns a composer Task.
+# Each factory takes the task keyword arguments -- `config_overrides` (see
+# `base.configure`) and those of the task's constructor -- and returns a
+# composer Task built on the task module's `default_config`.
 _REGISTRY = containers.TaggedTasks()
 
 
-@_REGISTRY.add('grab')
-def grab_right(**kwargs):
-  from dexdlo_suite.tasks import grab
-  return grab.Grab(grab.grab_config(grab.RIGHT_KEYPOINT), **kwargs)
+def _configured(module, config_overrides, *config_args):
+  from dexdlo_suite.tasks import base
+  return base.configure(module.default_config(*config_args), config_overrides)
 
 
 @_REGISTRY.add('grab')
-def grab_left(**kwargs):
+def grab_right(config_overrides=None, **kwargs):
   from dexdlo_suite.tasks import grab
-  return grab.Grab(grab.grab_config(grab.LEFT_KEYPOINT), **kwargs)
+  return grab.Grab(_configured(grab, config_overrides, grab.RIGHT_KEYPOINT),
+                   **kwargs)
+
+
+@_REGISTRY.add('grab')
+def grab_left(config_overrides=None, **kwargs):
+  from dexdlo_suite.tasks import grab
+  return grab.Grab(_configured(grab, config_overrides, grab.LEFT_KEYPOINT),
+                   **kwargs)
 
 
 @_REGISTRY.add('pull')
-def pull(**kwargs):
+def pull(config_overrides=None, **kwargs):
   from dexdlo_suite.tasks import pull as pull_task
-  return pull_task.Pull(pull_task.pull_config(), **kwargs)
+  return pull_task.Pull(_configured(pull_task, config_overrides), **kwargs)
 
 
 @_REGISTRY.add('anchored')
-def end_tip_control(**kwargs):
+def end_tip_control(config_overrides=None, **kwargs):
   from dexdlo_suite.tasks import end_tip_control as end_tip_control_task
   return end_tip_control_task.EndTipControl(
-      end_tip_control_task.end_tip_control_config(), **kwargs)
+      _configured(end_tip_control_task, config_overrides), **kwargs)
 
 
 @_REGISTRY.add('anchored')
-def bend(**kwargs):
+def bend(config_overrides=None, **kwargs):
   from dexdlo_suite.tasks import bend as bend_task
-  return bend_task.Bend(bend_task.bend_config(), **kwargs)
+  return bend_task.Bend(_configured(bend_task, config_overrides), **kwargs)
 
 
 TASK_NAMES = tuple(_REGISTRY)
@@ -81,12 +90,15 @@ def load(domain, task, task_kwargs=None, environment_kwargs=None):
   Args:
     domain: must be "dexdlo".
     task: one of `TASK_NAMES`.
-    task_kwargs: keyword arguments of the task's constructor.
+    task_kwargs: keyword arguments of the task's constructor, and
+      `config_overrides`: `TaskConfig` fields to replace in the task's
+      `default_config()`, e.g. `{"reward_weights": {"reach": 50.0}}`.
     environment_kwargs: keyword arguments of `composer.Environment`, for
       example `random_state` (a seed).
 
   Raises:
-    ValueError: for an unknown domain or task; the message lists valid names.
+    ValueError: for an unknown domain, task or config field; the message
+      lists valid names.
   """
   if domain != DOMAIN:
     raise ValueError(f'Unknown domain {domain!r}; the only domain is '

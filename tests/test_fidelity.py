@@ -22,8 +22,7 @@ from dexdlo_suite import suite
 from dexdlo_suite.hands import shadow_hand_constants as hand_consts
 from dexdlo_suite.tasks import base
 from dexdlo_suite.tasks import grab
-from dexdlo_suite.tasks.pull import Pull
-from dexdlo_suite.tasks.pull import pull_config
+from dexdlo_suite.tasks import pull
 from dm_control import composer
 
 MAX_GAP = 0.001  # m, between consecutive capsules (issue).
@@ -193,7 +192,7 @@ def measure_fall_onto_hand(seconds=SETTLE_SECONDS + REST_WINDOW,
 def measure_hanging_stretch(seconds=1.5, configure=None):
   """Largest relative change of the DLO's centre-line length while the
   0.4 kg weight hangs on it (pull task, open hand)."""
-  task = Pull(pull_config(), weight_mass=props.MAX_WEIGHT_MASS)
+  task = pull.Pull(pull.default_config(), weight_mass=props.MAX_WEIGHT_MASS)
   env = make_env(task=task)
   env.reset()
   if configure:
@@ -224,7 +223,7 @@ def measure_hold(hold_seconds=HOLD_SECONDS, closed=True, configure=None):
   nearest the palm moved while held, and the largest distance from the palm
   to the DLO during the hold."""
   config = dataclasses.replace(
-      grab.grab_config(grab.RIGHT_KEYPOINT), stiffness_type='soft',
+      grab.default_config(grab.RIGHT_KEYPOINT), stiffness_type='soft',
       placement_keypoint=6)
   env = make_env(task=grab.Grab(config))
   env.reset()

@@ -115,26 +115,26 @@ class TestRewardTerms:
 
   def test_reach_reward_pays_progress_only_when_controlled(self):
     assert rewards.reach_reward(0.30, 0.29, controlled=True) == pytest.approx(
-        rewards.REACH_WEIGHT * 0.01)
+        rewards.PAPER_WEIGHTS.reach * 0.01)
     assert rewards.reach_reward(0.30, 0.29, controlled=False) == 0.0
 
   def test_reach_reward_always_charges_regress(self):
     for controlled in (True, False):
       assert rewards.reach_reward(
-          0.29, 0.30, controlled=controlled) == pytest.approx(-1.0)
+          0.29, 0.30, controlled=controlled) == pytest.approx(
+              -rewards.PAPER_WEIGHTS.reach * 0.01)
 
   def test_ungated_reach_reward_pays_progress_anyway(self):
     assert rewards.reach_reward(
-        0.30, 0.29, controlled=False, gated=False) == pytest.approx(1.0)
+        0.30, 0.29, controlled=False, gated=False) == pytest.approx(
+            rewards.PAPER_WEIGHTS.reach * 0.01)
 
-  def test_weights_are_the_papers(self):
-    assert (rewards.REACH_WEIGHT, rewards.DISABLED_WEIGHT,
-            rewards.SUCCESS_WEIGHT, rewards.FAILURE_WEIGHT) == (
-                100.0, -1.0, 100.0, -100.0)
-    assert rewards.disabled_reward(True) == -1.0
-    assert rewards.disabled_reward(False) == 0.0
-    assert rewards.success_reward(True) == 100.0
-    assert rewards.failure_reward(True) == -100.0
+  def test_indicator_terms_scale_their_weight(self):
+    for term, weight in ((rewards.disabled_reward, -3.0),
+                         (rewards.success_reward, 5.0),
+                         (rewards.failure_reward, -7.0)):
+      assert term(True, weight) == weight
+      assert term(False, weight) == 0.0
 
   def test_drop_by_floor_clearance(self):
     palm = np.zeros(3)
@@ -170,7 +170,8 @@ class TestStepOutcome:
   """`rewards.step_outcome` on constructed measurements."""
 
   CONFIG = types.SimpleNamespace(success_distance=0.08, floor_height=-0.12,
-                                 success_needs_control=False)
+                                 success_needs_control=False,
+                                 reward_weights=rewards.PAPER_WEIGHTS)
 
   @staticmethod
   def measured(distance=0.5, controlled=False, disabled=False,

@@ -191,7 +191,7 @@ def test_task_counts_its_successes_and_state_round_trips():
     def _sample_goal(self, physics, random_state):
       return self.step_keypoints(physics)[self.config.controlled_keypoint]
 
-  task = XStartsAtGoal(grab.grab_config(grab.RIGHT_KEYPOINT),
+  task = XStartsAtGoal(grab.default_config(grab.RIGHT_KEYPOINT),
                        initial_successes=7)
   env = environment.Environment(task, strip_singleton_obs_buffer_dim=True,
                                 recompile_mjcf_every_episode=False)
@@ -218,7 +218,7 @@ def test_task_counts_its_successes_and_state_round_trips():
 
 def test_negative_initial_successes_raise():
   with pytest.raises(ValueError, match='integer >= 0'):
-    grab.Grab(grab.grab_config(grab.RIGHT_KEYPOINT), initial_successes=-1)
+    grab.Grab(grab.default_config(grab.RIGHT_KEYPOINT), initial_successes=-1)
 
 
 # --- The environment: model changes, placement, noise. ---
@@ -423,7 +423,7 @@ def test_no_noise_below_ten_successes():
 
 
 def test_plain_composer_environment_refuses_an_uncompiled_change():
-  task = grab.Grab(grab.grab_config(grab.RIGHT_KEYPOINT),
+  task = grab.Grab(grab.default_config(grab.RIGHT_KEYPOINT),
                    initial_successes=100)
   env = composer.Environment(task, recompile_mjcf_every_episode=False)
   env.reset()  # The first reset compiles after initialize_episode_mjcf.
@@ -503,7 +503,7 @@ def test_observation_ablations_change_exactly_their_observables():
 def test_reward_ablations_on_a_constructed_state(ablations, gated, disabled):
   """The task's ablation settings reach `rewards.step_outcome`, which is
   run here on constructed states."""
-  task = grab.Grab(grab.grab_config(grab.RIGHT_KEYPOINT),
+  task = grab.Grab(grab.default_config(grab.RIGHT_KEYPOINT),
                    reward_ablations=ablations)
   assert task.reward_ablations == tuple(ablations)
   settings = dict(gated=gated, disabled_terms=disabled)

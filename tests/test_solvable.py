@@ -224,7 +224,7 @@ def test_the_hand_alone_grabs_and_the_papers_reward_pays_it(task_name):
   assert controlled > 0.9 * task.step_count
   # The success bonus (100) is not what makes it positive: the reach terms
   # alone pay more than they cost.
-  assert episode_return - rewards.SUCCESS_WEIGHT > 0
+  assert episode_return - task.config.reward_weights.success > 0
 
 
 def test_the_gait_search_is_seeded_and_keeps_its_best():

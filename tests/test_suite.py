@@ -272,7 +272,7 @@ class TestEpisodeEnds:
         return self.step_keypoints(physics)[self.config.controlled_keypoint]
 
     env = composer.Environment(
-        XStartsAtGoal(grab.grab_config(grab.RIGHT_KEYPOINT)),
+        XStartsAtGoal(grab.default_config(grab.RIGHT_KEYPOINT)),
         strip_singleton_obs_buffer_dim=True)
     env.reset()
     steps = [env.step(np.zeros(20)) for _ in range(6)]
@@ -292,7 +292,7 @@ class TestEpisodeEnds:
         return np.array([0.0, 0.0, -1.0])  # Below the floor: DLO misses it.
 
     env = composer.Environment(
-        HandAway(grab.grab_config(grab.RIGHT_KEYPOINT)),
+        HandAway(grab.default_config(grab.RIGHT_KEYPOINT)),
         strip_singleton_obs_buffer_dim=True)
     env.reset()
     for _ in range(200):
@@ -338,7 +338,7 @@ class TestEpisodeEnds:
     assert step.last() and env.task.failure and step.discount == 0.0
 
   def test_time_limit_ends_with_discount_one(self):
-    config = grab.grab_config(grab.LEFT_KEYPOINT)
+    config = grab.default_config(grab.LEFT_KEYPOINT)
     short = base.TaskConfig(**{**config.__dict__, 'episode_steps': 8})
     env = composer.Environment(grab.Grab(short),
                                      strip_singleton_obs_buffer_dim=True)
@@ -487,3 +487,31 @@ class TestContactStatesOnTheHand:
     assert not state.disabled and not state.controlled
     # ... and it rests on the hand: within the palm drop distance.
     assert np.min(np.linalg.norm(state.keypoints - state.palm, axis=1)) < 0.05
+
+
+def test_a_reweighting_is_a_config_override():
+  """The reward weights live in the task's config: overriding one changes
+  the reward terms it scales, and nothing else."""
+  plain = _load('grab_right')
+  reweighted = suite.load(
+      'dexdlo', 'grab_right',
+      task_kwargs={'config_overrides': {'reward_weights': {'failure': -7.0}}},
+      environment_kwargs={'random_state': 0})
+  assert reweighted.task.config.reward_weights.failure == -7.0
+  assert reweighted.task.config.reward_weights.reach == (
+      plain.task.config.reward_weights.reach)
+  for env in (plain, reweighted):
+    env.reset()
+    while not env.step(np.zeros(20)).last():  # The open hand drops it.
+      pass
+  assert plain.task.failure and reweighted.task.failure
+  assert plain.task.reward_terms['failure'] == -100.0
+  assert reweighted.task.reward_terms['failure'] == -7.0
+  assert (plain.task.reward_terms['reach']
+          == reweighted.task.reward_terms['reach'])
+  with pytest.raises(ValueError, match='success_distance'):
+    suite.load('dexdlo', 'grab_right',
+               task_kwargs={'config_overrides': {'success_radius': 0.1}})
+  with pytest.raises(ValueError, match='reach'):
+    suite.load('dexdlo', 'grab_right', task_kwargs={
+        'config_overrides': {'reward_weights': {'lambda_1': 1.0}}})

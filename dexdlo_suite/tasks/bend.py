@@ -35,7 +35,9 @@ class Bend(base.DLOGoalTask):
     return float(abs(keypoint[2] - goal[2]))
 
 
-def bend_config():
+def default_config():
+  """Every number of the task (`base.TaskConfig`), as the paper states it
+  or as this module derives it."""
   return base.TaskConfig(
       controlled_keypoint=CONTROLLED_KEYPOINT,
       success_distance=SUCCESS_DISTANCE,

@@ -28,7 +28,9 @@ class EndTipControl(base.DLOGoalTask):
     return centre + radius * direction
 
 
-def end_tip_control_config():
+def default_config():
+  """Every number of the task (`base.TaskConfig`), as the paper states it
+  or as this module derives it."""
   return base.TaskConfig(
       controlled_keypoint=CONTROLLED_KEYPOINT,
       success_distance=SUCCESS_DISTANCE,

@@ -31,7 +31,9 @@ class Grab(base.DLOGoalTask):
     return self.palm_position(physics)
 
 
-def grab_config(controlled_keypoint):
+def default_config(controlled_keypoint):
+  """Every number of the task (`base.TaskConfig`), as the paper states it
+  or as this module derives it."""
   return base.TaskConfig(
       controlled_keypoint=controlled_keypoint,
       success_distance=SUCCESS_DISTANCE,

@@ -106,7 +106,9 @@ class Pull(grab.Grab):
     physics.bind(self._string).range = [0.0, length]
 
 
-def pull_config():
+def default_config():
+  """Every number of the task (`base.TaskConfig`), as the paper states it
+  or as this module derives it."""
   return base.TaskConfig(
       controlled_keypoint=CONTROLLED_KEYPOINT,
       success_distance=SUCCESS_DISTANCE,
