@@ -13,6 +13,7 @@ import poses
 import pytest
 
 from dexdlo_suite import suite
+from dexdlo_suite.hands import base as hands_base
 from dexdlo_suite.hands import shadow_hand
 from dexdlo_suite.hands import shadow_hand_constants as hand_consts
 from dexdlo_suite.tasks import base
@@ -515,3 +516,23 @@ def test_a_reweighting_is_a_config_override():
   with pytest.raises(ValueError, match='reach'):
     suite.load('dexdlo', 'grab_right', task_kwargs={
         'config_overrides': {'reward_weights': {'lambda_1': 1.0}}})
+
+
+def test_the_task_reads_the_hand_through_its_interface():
+  """A hand is given to the task (`task_kwargs={'hand': ...}`), and the task
+  uses what the `hands.base.Hand` interface says: a hand whose palm site is
+  its index fingertip puts grab's G there."""
+
+  class PalmAtIndexTip(shadow_hand.ShadowHand):
+
+    @property
+    def palm_site(self):
+      return self.fingertip_sites[1]
+
+  env = _load('grab_right', hand=PalmAtIndexTip())
+  env.reset()
+  tip = env.physics.bind(env.task.hand.fingertip_sites[1]).xpos
+  np.testing.assert_allclose(env.task.goal, tip)
+  assert isinstance(env.task.hand, hands_base.Hand)
+  with pytest.raises(TypeError, match='abstract'):
+    hands_base.Hand()

@@ -19,6 +19,7 @@ from dm_control import mjcf
 import mujoco_menagerie
 import numpy as np
 
+from dexdlo_suite.hands import base
 from dexdlo_suite.hands import shadow_hand_constants as consts
 
 # Unit vector, world frame, pointing to the hand's right-hand (thumb) side.
@@ -51,8 +52,11 @@ def menagerie_hand_path():
   return path
 
 
-class ShadowHand(composer.Entity):
+class ShadowHand(base.Hand):
   """Fixed-base right Shadow Hand: 24 joints, 20 position actuators."""
+
+  right_side_direction = RIGHT_SIDE_DIRECTION
+  finger_direction = FINGER_DIRECTION
 
   def _build(self, name='shadow_hand'):
     self._mjcf_root = mjcf.from_path(menagerie_hand_path())
@@ -106,6 +110,26 @@ class ShadowHand(composer.Entity):
   @property
   def base_body(self):
     return self._base_body
+
+  @property
+  def actuator_names(self):
+    return consts.ACTUATOR_NAMES
+
+  @property
+  def thumb_chain_sites(self):
+    return tuple(self._surface_sites[n] for n in consts.THUMB_CHAIN)
+
+  @property
+  def index_chain_sites(self):
+    return tuple(self._surface_sites[n] for n in consts.INDEX_CHAIN)
+
+  @property
+  def wrist_site(self):
+    return self._surface_sites['wrist']
+
+  @property
+  def base_site(self):
+    return self._surface_sites['base']
 
   def surface_site(self, name):
     """A site of the contact-state surfaces, by its constants name."""

@@ -50,7 +50,6 @@ from dexdlo_suite import randomization
 from dexdlo_suite import reshape
 from dexdlo_suite import rewards
 from dexdlo_suite.hands import shadow_hand
-from dexdlo_suite.hands import shadow_hand_constants as hand_consts
 
 PHYSICS_TIMESTEP = 0.002  # s: 500 Hz hand controller (paper Fig. "Policy training").
 CONTROL_TIMESTEP = 0.01  # s: 100 Hz policy (same figure).
@@ -188,7 +187,8 @@ class DLOGoalTask(composer.Task):
   """Base class: move keypoint X of a DLO to G with a fixed Shadow Hand."""
 
   def __init__(self, config, randomize=True, initial_successes=0,
-               ranges=None, reward_ablations=(), observation_ablations=()):
+               ranges=None, reward_ablations=(), observation_ablations=(),
+               hand=None):
     """Builds the scene.
 
     Args:
@@ -201,6 +201,7 @@ class DLOGoalTask(composer.Task):
       reward_ablations: names from `REWARD_ABLATIONS`, any combination.
       observation_ablations: names from `OBSERVATION_ABLATIONS`, any
         combination; removed observables are absent from the observation.
+      hand: a `hands.base.Hand`; default a new `ShadowHand()`.
 
     Raises:
       ValueError: an unknown ablation name, a negative success count or a
@@ -224,7 +225,7 @@ class DLOGoalTask(composer.Task):
       raise ValueError(f'ranges must be a randomization.Ranges, got '
                        f'{type(ranges).__name__}.')
     self._arena = arena_module.DLOArena(floor_height=config.floor_height)
-    self._hand = shadow_hand.ShadowHand()
+    self._hand = shadow_hand.ShadowHand() if hand is None else hand
     self._arena.attach(self._hand)
     self._dlo = dlo_module.DLO(
         stiffness=dlo_module.STIFFNESS[config.stiffness_type],
@@ -447,12 +448,12 @@ class DLOGoalTask(composer.Task):
     self._keypoint_ids = np.array(bind(self._dlo.keypoint_sites).element_id)
     self._fingertip_ids = np.array(bind(self._hand.fingertip_sites).element_id)
     self._palm_id = int(bind(self._hand.palm_site).element_id)
-    site = lambda name: int(bind(self._hand.surface_site(name)).element_id)
-    self._thumb_ids = np.array([site(n) for n in hand_consts.THUMB_CHAIN])
-    self._index_ids = np.array([site(n) for n in hand_consts.INDEX_CHAIN])
-    self._thumb_tip_id = site('thtip')
-    self._wrist_id = site('wrist')
-    self._base_id = site('base')
+    hand = self._hand
+    self._thumb_ids = np.array(bind(hand.thumb_chain_sites).element_id)
+    self._index_ids = np.array(bind(hand.index_chain_sites).element_id)
+    self._thumb_tip_id = int(self._thumb_ids[-1])
+    self._wrist_id = int(bind(hand.wrist_site).element_id)
+    self._base_id = int(bind(hand.base_site).element_id)
     # The (10, 3) surface points of geometry.contact_states, in its order.
     self._surface_point_ids = np.concatenate(
         [self._thumb_ids, self._index_ids, [self._wrist_id, self._base_id]])
@@ -483,9 +484,9 @@ class DLOGoalTask(composer.Task):
     self._ctrl_low = self._ctrl_range[:, 0].copy()
     self._ctrl_high = self._ctrl_range[:, 1].copy()
     self._action_spec = specs.BoundedArray(
-        shape=(hand_consts.NUM_ACTUATORS,), dtype=np.float64,
+        shape=(len(self._actuator_ids),), dtype=np.float64,
         minimum=self._ctrl_range[:, 0], maximum=self._ctrl_range[:, 1],
-        name='\t'.join(hand_consts.ACTUATOR_NAMES))
+        name='\t'.join(self._hand.actuator_names))
     # Palm position with the hand at its default base and in its initial
     # pose: the reference of every task's DLO placement.
     physics.forward()
@@ -583,7 +584,7 @@ class DLOGoalTask(composer.Task):
     that the DLO comes to lie against the knuckles, over the web between the
     thumb and the index finger. Taken with the hand at its default base and
     in its initial pose (world frame, m)."""
-    along_fingers = shadow_hand.FINGER_DIRECTION
+    along_fingers = self._hand.finger_direction
     to_knuckle = (self._nominal_knuckle - self._nominal_palm).dot(
         along_fingers)
     return self._nominal_palm + (to_knuckle + self._dlo.radius) * along_fingers
@@ -593,11 +594,11 @@ class DLOGoalTask(composer.Task):
     length = self._dlo.segment_length
     reference = self.upper_palm_position() + np.array(
         [0, 0, DLO_START_HEIGHT])
-    along = -shadow_hand.RIGHT_SIDE_DIRECTION  # P_0 -> P_{n-1}.
+    along = -self._hand.right_side_direction  # P_0 -> P_{n-1}.
     return reference - (self._config.placement_keypoint + 0.5) * length * along
 
   def _place_dlo(self, physics, random_state):
-    along = -shadow_hand.RIGHT_SIDE_DIRECTION
+    along = -self._hand.right_side_direction
     first_tip = self.dlo_start_tip()
     rotations = self._dlo_joint_rotations(random_state,
                                           len(self._dlo.joints))
@@ -630,23 +631,22 @@ class DLOGoalTask(composer.Task):
     self._apply_target(physics, target)
 
   def _validated_target(self, action):
+    names = self._hand.actuator_names
     try:
       action = np.asarray(action, dtype=np.float64)
     except (TypeError, ValueError) as error:
       raise InvalidActionError(
-          f'The action must be numeric with shape '
-          f'({hand_consts.NUM_ACTUATORS},), got {action!r}.') from error
-    if action.shape != (hand_consts.NUM_ACTUATORS,):
+          f'The action must be numeric with shape ({len(names)},), got '
+          f'{action!r}.') from error
+    if action.shape != (len(names),):
       raise InvalidActionError(
-          f'The action must have shape ({hand_consts.NUM_ACTUATORS},) -- one '
-          f'joint target (rad) per actuator {hand_consts.ACTUATOR_NAMES} -- '
-          f'got shape {action.shape}.')
+          f'The action must have shape ({len(names)},) -- one joint target '
+          f'(rad) per actuator {names} -- got shape {action.shape}.')
     # A finite sum of squares means finite elements (NaN and infinity
     # propagate); only an overflow or a bad action takes the full test.
     if not math.isfinite(action.dot(action)) and not np.all(
         np.isfinite(action)):
-      bad = [hand_consts.ACTUATOR_NAMES[i]
-             for i in np.flatnonzero(~np.isfinite(action))]
+      bad = [names[i] for i in np.flatnonzero(~np.isfinite(action))]
       raise InvalidActionError(
           f'The action must be finite; NaN or infinite targets for {bad}.')
     return action

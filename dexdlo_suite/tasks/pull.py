@@ -16,7 +16,6 @@ import numpy as np
 
 from dexdlo_suite import props
 from dexdlo_suite import randomization
-from dexdlo_suite.hands import shadow_hand
 from dexdlo_suite.tasks import base
 from dexdlo_suite.tasks import grab
 
@@ -91,7 +90,7 @@ class Pull(grab.Grab):
     del random_state
     self._weight.set_mass(physics, self.episode_weight_mass())
     tip = self.dlo_start_tip()
-    pulley = tip + PULLEY_OFFSET * shadow_hand.RIGHT_SIDE_DIRECTION
+    pulley = tip + PULLEY_OFFSET * self.hand.right_side_direction
     self._pulley.set_pose(physics, position=pulley)
     hook_offset = physics.bind(self._weight.hook_site).pos
     self._weight.set_pose(
