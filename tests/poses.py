@@ -2,8 +2,7 @@
 
 A pose is joint targets (rad) by actuator; `target` turns one into an action
 (every actuator not named at 0, all clipped into the actuators' ranges). A
-gait is a periodic target per actuator; `gait_target` gives its action at a
-control step.
+gait is a periodic target per actuator (`agents.gaits`).
 """
 
 import json
@@ -33,7 +32,7 @@ def load_gaits():
   """Open-loop periodic hand gaits by task (`data/hand_gaits.json`), as
   `python -m agents.gait_search --task=<task>
   --output=tests/data/hand_gaits.json` finds them: play one with
-  `agents.gait_search.gait_action`."""
+  `agents.gaits.gait_action`."""
   with open(os.path.join(os.path.dirname(__file__), 'data',
                          'hand_gaits.json')) as f:
     return json.load(f)

@@ -10,7 +10,7 @@ in the default suite). Where the tasks start is derived from the distances
 the paper reports (see the task modules).
 """
 
-from agents import gait_search
+from agents import gaits
 import numpy as np
 import poses
 import pytest
@@ -214,7 +214,7 @@ def test_the_hand_alone_grabs_and_the_papers_reward_pays_it(task_name):
   start = task.step_state.distance
   episode_return, controlled, step = 0.0, 0, 0
   while not timestep.last():
-    timestep = env.step(gait_search.gait_action(
+    timestep = env.step(gaits.gait_action(
         env.action_spec(), gait, step, env.control_timestep()))
     step += 1
     episode_return += timestep.reward
@@ -230,12 +230,12 @@ def test_the_hand_alone_grabs_and_the_papers_reward_pays_it(task_name):
 def test_the_gait_search_is_seeded_and_keeps_its_best():
   env = suite.load('dexdlo', 'grab_left', task_kwargs={'randomize': False},
                    environment_kwargs={'random_state': 0})
-  found = [gait_search.search(env, np.random.default_rng(3), iterations=2,
+  found = [gaits.search(env, np.random.default_rng(3), iterations=2,
                               population=3, elite=1, episode_steps=15,
                               log=lambda line: None) for _ in range(2)]
   assert found[0] == found[1]
   gait, result = found[0]
-  assert gait_search.play(env, gait, 15) == result
+  assert gaits.play(env, gait, 15) == result
   assert set(gait['mean']) == set(hand_consts.ACTUATOR_NAMES)
-  assert (gait_search.MIN_FREQUENCY_HZ <= gait['frequency_hz']
-          <= gait_search.MAX_FREQUENCY_HZ)
+  assert (gaits.MIN_FREQUENCY_HZ <= gait['frequency_hz']
+          <= gaits.MAX_FREQUENCY_HZ)

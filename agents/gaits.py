@@ -1,0 +1,82 @@
+"""Open-loop periodic hand gaits: what one is, how to play one, and the
+cross-entropy search that finds one (`agents.gait_search` is its binary).
+
+A gait drives every actuator with a sinusoid of one shared frequency: the
+target, in the actuator's range normalised to [-1, 1], is
+mean + amplitude * sin(2 pi f t + phase), clipped to [-1, 1], where t is the
+control step count times the control timestep.
+"""
+
+import numpy as np
+
+from dexdlo_suite.hands import shadow_hand_constants as hand_consts
+
+MIN_FREQUENCY_HZ = 1.0
+MAX_FREQUENCY_HZ = 5.0
+# The search distribution: N(0, 1) at the start, and the elite's std plus
+# this much after each iteration, so that it never collapses.
+_MIN_STD = 0.1
+
+
+def gait_action(action_spec, gait, step, control_timestep):
+  """The joint targets of `gait` at control step `step` (see module doc)."""
+  names = hand_consts.ACTUATOR_NAMES
+  mean, amplitude, phase = (np.array([gait[key][name] for name in names])
+                            for key in ('mean', 'amplitude', 'phase_rad'))
+  t = step * control_timestep
+  unit = np.clip(
+      mean + amplitude * np.sin(2 * np.pi * gait['frequency_hz'] * t + phase),
+      -1.0, 1.0)
+  low, high = action_spec.minimum, action_spec.maximum
+  return (high + low) / 2 + unit * (high - low) / 2
+
+
+def gait_from_parameters(theta):
+  """A gait from the search's unconstrained 61 numbers."""
+  names = hand_consts.ACTUATOR_NAMES
+  n = len(names)
+  frequency = MIN_FREQUENCY_HZ + (MAX_FREQUENCY_HZ - MIN_FREQUENCY_HZ) / (
+      1.0 + np.exp(-theta[-1]))
+  return {
+      'mean': dict(zip(names, np.tanh(theta[:n]).tolist())),
+      'amplitude': dict(zip(names, np.abs(np.tanh(theta[n:2 * n])).tolist())),
+      'phase_rad': dict(zip(names, theta[2 * n:3 * n].tolist())),
+      'frequency_hz': float(frequency),
+  }
+
+
+def play(env, gait, max_steps=None):
+  """One episode of `gait`: its return, steps, success and failure."""
+  timestep = env.reset()
+  task = env.task
+  episode_return, step = 0.0, 0
+  while not timestep.last() and (max_steps is None or step < max_steps):
+    timestep = env.step(gait_action(env.action_spec(), gait, step,
+                                    env.control_timestep()))
+    episode_return += timestep.reward
+    step += 1
+  return dict(episode_return=episode_return, steps=step,
+              success=task.success, failure=task.failure_reason)
+
+
+def search(env, random_state, iterations, population, elite, episode_steps,
+           log=print):
+  """The cross-entropy method over gait parameters; the best gait found
+  and its search result."""
+  dim = 3 * hand_consts.NUM_ACTUATORS + 1
+  mean, std = np.zeros(dim), np.ones(dim)
+  best = None
+  for iteration in range(iterations):
+    thetas = mean + std * random_state.standard_normal((population, dim))
+    results = [play(env, gait_from_parameters(theta), episode_steps)
+               for theta in thetas]
+    returns = np.array([r['episode_return'] for r in results])
+    order = np.argsort(-returns)
+    if best is None or returns[order[0]] > best[1]['episode_return']:
+      best = (gait_from_parameters(thetas[order[0]]), results[order[0]])
+    elites = thetas[order[:elite]]
+    mean, std = elites.mean(axis=0), elites.std(axis=0) + _MIN_STD
+    log(f'iteration {iteration}: best return {returns[order[0]]:.1f}, '
+        f'elite mean {returns[order[:elite]].mean():.1f}, best so far '
+        f'{best[1]}')
+  return best
