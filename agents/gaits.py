@@ -1,7 +1,5 @@
-"""Open-loop periodic hand gaits: what one is, how to play one, the
-cross-entropy search that finds one (`agents.gait_search` is its binary),
-and behaviour cloning of one into a PPO actor (`agents.train
---warm_start_gait`).
+"""Open-loop periodic hand gaits: what one is, how to play one, and the
+cross-entropy search that finds one (`agents.gait_search` is its binary).
 
 A gait drives every actuator with a sinusoid of one shared frequency: the
 target, in the actuator's range normalised to [-1, 1], is
@@ -83,53 +81,3 @@ def search(env, random_state, iterations, population, elite, episode_steps,
         f'{best[1]}')
   return best
 
-
-def gait_demonstrations(env, gait, episodes, seed):
-  """(observations, normalized actions) of `episodes` episodes of `gait` on
-  `env`, a `gym_env.DexDLOEnv` (its frame-stacked observations), the first
-  reset seeded with `seed`."""
-  spec = env.dm_env.action_spec()
-  timestep = env.dm_env.control_timestep()
-  observations, actions = [], []
-  for episode in range(episodes):
-    observation, _ = env.reset(seed=seed if episode == 0 else None)
-    step = 0
-    while True:
-      action = env.to_normalized_action(
-          gait_action(spec, gait, step, timestep)).astype(np.float32)
-      observations.append(observation)
-      actions.append(action)
-      observation, _, terminated, truncated, _ = env.step(action)
-      step += 1
-      if terminated or truncated:
-        break
-  return np.array(observations), np.array(actions)
-
-
-def clone_into_actor(policy, observations, actions, epochs, seed,
-                     batch_size=256, learning_rate=1e-3):
-  """Fits the mean action of `policy` (an SB3 `ActorCriticPolicy`; its
-  actor only: features, policy net, action net) to `actions` by mean
-  squared error, with Adam; returns the last epoch's mean loss."""
-  import torch  # pylint: disable=g-import-not-at-top
-  observations = torch.as_tensor(observations)
-  actions = torch.as_tensor(actions)
-  actor = [policy.mlp_extractor.policy_net, policy.action_net]
-  parameters = [p for module in actor for p in module.parameters()]
-  optimizer = torch.optim.Adam(parameters, lr=learning_rate)
-  generator = torch.Generator().manual_seed(seed)
-  loss_sum = 0.0
-  for _ in range(epochs):
-    loss_sum = 0.0
-    order = torch.randperm(len(observations), generator=generator)
-    for start in range(0, len(observations), batch_size):
-      batch = order[start:start + batch_size]
-      features = policy.extract_features(observations[batch],
-                                         policy.pi_features_extractor)
-      mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
-      loss = ((mean - actions[batch])**2).mean()
-      optimizer.zero_grad()
-      loss.backward()
-      optimizer.step()
-      loss_sum += loss.item() * len(batch)
-  return loss_sum / len(observations)

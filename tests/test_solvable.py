@@ -240,32 +240,3 @@ def test_the_gait_search_is_seeded_and_keeps_its_best():
   assert (gaits.MIN_FREQUENCY_HZ <= gait['frequency_hz']
           <= gaits.MAX_FREQUENCY_HZ)
 
-
-def test_a_gait_clones_into_the_papers_actor():
-  """Behaviour cloning fits the PPO actor's mean action to a gait's
-  demonstrations, the same way for the same seed."""
-  import torch  # pylint: disable=g-import-not-at-top
-  from agents import common  # pylint: disable=g-import-not-at-top
-  from agents import ppo  # pylint: disable=g-import-not-at-top
-  gait = poses.load_gaits()['grab_left']
-  env = common.make_env('grab_left', {'randomize': False},
-                        max_episode_steps=20)
-  observations, actions = gaits.gait_demonstrations(env, gait, episodes=2,
-                                                    seed=0)
-  assert observations.shape == (40, env.observation_space.shape[0])
-  assert np.all(np.abs(actions) <= 1.0)
-
-  def cloned_loss(epochs):
-    policy = ppo.make_ppo(env, seed=0).policy
-    loss = gaits.clone_into_actor(policy, observations, actions, epochs,
-                                  seed=0, batch_size=16)
-    with torch.no_grad():
-      mean, _, _ = policy.forward(torch.as_tensor(observations),
-                                  deterministic=True)
-    return loss, float(((mean.numpy() - actions)**2).mean())
-
-  untrained = float((actions**2).mean())  # The initial actor outputs ~0.
-  loss, fitted = cloned_loss(30)
-  assert fitted < 0.1 * untrained
-  assert cloned_loss(30) == (loss, fitted)
-  env.close()
