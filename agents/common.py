@@ -1,4 +1,4 @@
-"""What agents/train.py, evaluate.py and plot.py share.
+"""What the binaries in agents/ share.
 
 - Task keyword arguments: parsed from JSON and checked against the task.
 - Checkpoints: one zip per checkpoint, `checkpoints/ckpt_<step>.zip`, that
@@ -11,6 +11,8 @@
   `<name>.tmp`, flushed to disk and renamed (`os.replace`, atomic on POSIX),
   so a kill at any moment leaves every earlier checkpoint intact.
 - Episodes: `run_episodes` runs a policy on a `DexDLOEnv`.
+- Policies to run: `load_policy` (a checkpoint or `pretrained:<task>`) and
+  `policy_env`, the environment its evaluation runs on.
 - Vector environments: `make_vec_env`, with SubprocVecEnv workers pinned one
   per core.
 - The metrics CSV and its columns.
@@ -28,6 +30,7 @@ import re
 import subprocess
 import sys
 import time
+import typing
 import zipfile
 
 import numpy as np
@@ -44,6 +47,9 @@ METRICS_CSV = 'metrics.csv'
 CONFIG_JSON = 'config.json'
 CURVES_PNG = 'curves.png'
 _CHECKPOINT_RE = re.compile(r'^ckpt_(\d+)\.zip$')
+# The training settings a resumed run must share with its checkpoint.
+RESUME_KEYS = ('task', 'task_kwargs', 'n_envs', 'max_episode_steps',
+               'ppo_kwargs', 'seed')
 
 # One row per evaluation; NaN where a value is not available (no training
 # episode ended since the last row, evaluation off, no success, no
@@ -312,6 +318,20 @@ def load_training_state(path):
   return state
 
 
+def finished_step(config):
+  """The step of the newest checkpoint in `config['logdir']` (a training
+  configuration, as agents.train builds it) when that run has the same
+  `RESUME_KEYS` settings and is at or past `config['total_steps']`, so
+  that resuming it would train nothing; else None."""
+  checkpoints = list_checkpoints(config['logdir'])
+  if not checkpoints or checkpoints[-1][0] < config['total_steps']:
+    return None
+  saved = load_training_state(checkpoints[-1][1])['config']
+  if any(saved.get(key) != config[key] for key in RESUME_KEYS):
+    return None
+  return checkpoints[-1][0]
+
+
 def load_ppo(path, **kwargs):
   """`agents.ppo.PPO.load(path, **kwargs)`; a UsageError naming `path` if
   the file is not a PPO model that SB3 can read (its errors for a corrupt
@@ -398,14 +418,20 @@ def source_commit():
   return commit, bool(status.strip())
 
 
-def record_invocation(logdir, start_step):
-  """Appends this process's command line, source commit and start step to
-  the run's `invocations.jsonl`: a resumed run lists every command and
-  commit that made it."""
-  commit, dirty = source_commit()
+def command_line():
+  """This process's command line, as `python -m <module> <args>` when it
+  runs a module."""
   main = getattr(sys.modules.get('__main__'), '__spec__', None)
   program = ['python', '-m', main.name] if main else ['python', sys.argv[0]]
-  line = dict(command=program + sys.argv[1:],
+  return program + sys.argv[1:]
+
+
+def record_invocation(logdir, start_step, command=None):
+  """Appends the command line (`command`, default this process's), source
+  commit and start step to the run's `invocations.jsonl`: a resumed run
+  lists every command and commit that made it."""
+  commit, dirty = source_commit()
+  line = dict(command=list(command or command_line()),
               commit=commit, dirty=dirty, start_step=int(start_step),
               time=time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime()))
   with open(os.path.join(logdir, INVOCATIONS_JSONL), 'a') as file:
@@ -454,3 +480,74 @@ def policy_from_checkpoint(path, dm_env):
   model = load_ppo(resolve_checkpoint(path), device='cpu')
   return gym_env.DmEnvPolicy(
       dm_env, lambda o: model.predict(o, deterministic=True)[0])
+
+
+# --- Policies to run (agents.evaluate, agents.tsne). ---
+
+
+def _evaluation_task_kwargs(config, initial_successes):
+  """The training kwargs, with `initial_successes` when one is asked for."""
+  kwargs = dict(config['task_kwargs'])
+  if initial_successes is None:
+    return kwargs, None
+  return dict(kwargs, initial_successes=initial_successes), initial_successes
+
+
+class Policy(typing.NamedTuple):
+  """A policy to run (`load_policy`): `predict` maps a stacked observation
+  to a normalized action; `config` is its training configuration (task,
+  task_kwargs, max_episode_steps); `curriculum_state` the level its run
+  reached; `source` the checkpoint path or `pretrained:<task>`."""
+  predict: typing.Callable
+  config: dict
+  curriculum_state: typing.Any
+  source: str
+  step: int
+
+
+def load_checkpoint_policy(path):
+  """A checkpoint zip's deterministic policy (its mean action)."""
+  # pylint: disable=g-import-not-at-top
+  from . import ppo
+  import torch
+  # pylint: enable=g-import-not-at-top
+  torch.set_num_threads(ppo.rollout_threads(None, n_envs=1))
+  state = load_training_state(path)
+  model = load_ppo(path, device='cpu')
+  return Policy(lambda o: model.predict(o, deterministic=True)[0],
+                state['config'], state['rng']['curricula'][0], path,
+                state['step'])
+
+
+def load_pretrained_policy(name):
+  """A shipped policy, `pretrained:<task>` (agents.pretrained)."""
+  from . import pretrained  # pylint: disable=g-import-not-at-top
+  policy = pretrained.load(name)
+  config = policy.metadata
+  return Policy(policy, config, config['curriculum_state'],
+                pretrained.PREFIX + policy.task, config['step'])
+
+
+def load_policy(name):
+  """`pretrained:<task>`, a checkpoint zip or a training log directory (its
+  newest checkpoint), as `Policy`."""
+  from . import pretrained  # pylint: disable=g-import-not-at-top
+  if name.startswith(pretrained.PREFIX):
+    return load_pretrained_policy(name)
+  return load_checkpoint_policy(resolve_checkpoint(name))
+
+
+def policy_env(config, curriculum_state, initial_successes=None,
+               max_episode_steps=None):
+  """The environment a policy of the training `config` is evaluated on:
+  its task with its training kwargs, at `initial_successes` when given,
+  else at `curriculum_state`; its episode limit unless `max_episode_steps`
+  overrides it. Returns (env, task_kwargs, initial_successes used,
+  episode limit)."""
+  task_kwargs, used_successes = _evaluation_task_kwargs(config,
+                                                        initial_successes)
+  limit = max_episode_steps or config['max_episode_steps']
+  env = make_env(config['task'], task_kwargs, limit)
+  if used_successes is None:
+    env.set_curriculum_state(curriculum_state)
+  return env, task_kwargs, used_successes, limit

@@ -1,5 +1,6 @@
 """The paper's training-curve figure (library part of `agents.plot`, which
-`agents.train` also calls; no flags here, so any binary can import it).
+`agents.train` and `agents.sweep`'s figures also use; no flags here, so any
+binary can import it).
 
 Success rate of the evaluations (blue, left axis) and mean training episode
 reward (red, right axis) against environment steps: the mean over the runs,
@@ -14,8 +15,10 @@ SUCCESS_COLOR = 'tab:blue'  # paper: blue is the success rate.
 REWARD_COLOR = 'tab:red'  # paper: red is the mean reward per episode.
 
 
-def aligned(logdirs, column):
-  """(steps, values[run, step]) on the steps every run logged."""
+def aligned(logdirs, column, every_step=False):
+  """(steps, values[run, step]) on the steps every run logged, or with
+  `every_step` on the steps any run logged (NaN where a run has none: a
+  run that stopped early leaves the others' later steps in place)."""
   import numpy as np  # pylint: disable=g-import-not-at-top
   from . import common  # pylint: disable=g-import-not-at-top
   runs = []
@@ -24,8 +27,25 @@ def aligned(logdirs, column):
     if not os.path.exists(path):
       raise common.UsageError(f'{path} does not exist.')
     runs.append({row['step']: row[column] for row in common.read_metrics(path)})
-  steps = sorted(set.intersection(*(set(r) for r in runs)))
-  return np.array(steps), np.array([[r[s] for s in steps] for r in runs])
+  combine = set.union if every_step else set.intersection
+  steps = sorted(combine(*(set(r) for r in runs)))
+  nan = float('nan')
+  return np.array(steps), np.array([[r.get(s, nan) for s in steps]
+                                    for r in runs])
+
+
+def draw_mean_std(axis, steps, values, color, label):
+  """The mean over runs (`values[run, step]`) as a line with dots, shaded
+  +- one standard deviation; steps where no run has a value stay gaps."""
+  import numpy as np  # pylint: disable=g-import-not-at-top
+  with warnings.catch_warnings():
+    # All-NaN steps (no episode ended, evaluation off) stay NaN: a gap.
+    warnings.simplefilter('ignore', RuntimeWarning)
+    mean = np.nanmean(values, axis=0)
+    std = np.nanstd(values, axis=0)
+  axis.plot(steps, mean, color=color, label=label, marker='.')
+  axis.fill_between(steps, mean - std, mean + std, color=color, alpha=0.25,
+                    linewidth=0)
 
 
 def plot_runs(logdirs, output, title=None):
@@ -33,7 +53,6 @@ def plot_runs(logdirs, output, title=None):
   import matplotlib  # pylint: disable=g-import-not-at-top
   matplotlib.use('Agg')
   from matplotlib import pyplot as plt  # pylint: disable=g-import-not-at-top
-  import numpy as np  # pylint: disable=g-import-not-at-top
 
   figure, success_axis = plt.subplots(figsize=(6, 4))
   reward_axis = success_axis.twinx()
@@ -41,15 +60,7 @@ def plot_runs(logdirs, output, title=None):
       (success_axis, 'eval_success_rate', SUCCESS_COLOR, 'success rate'),
       (reward_axis, 'train_mean_reward', REWARD_COLOR,
        'mean episode reward')):
-    steps, values = aligned(logdirs, column)
-    with warnings.catch_warnings():
-      # All-NaN steps (no episode ended, evaluation off) stay NaN: a gap.
-      warnings.simplefilter('ignore', RuntimeWarning)
-      mean = np.nanmean(values, axis=0)
-      std = np.nanstd(values, axis=0)
-    axis.plot(steps, mean, color=color, label=label, marker='.')
-    axis.fill_between(steps, mean - std, mean + std, color=color, alpha=0.25,
-                      linewidth=0)
+    draw_mean_std(axis, *aligned(logdirs, column), color, label)
     axis.set_ylabel(label, color=color)
     axis.tick_params(axis='y', labelcolor=color)
   success_axis.set_ylim(-0.02, 1.02)

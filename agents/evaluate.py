@@ -58,14 +58,6 @@ _VIDEO = flags.DEFINE_string(
     'checkpoint here (MP4), via dexdlo_suite.rendering.')
 
 
-def _task_kwargs(config, initial_successes):
-  """The training kwargs, with `initial_successes` when one is asked for."""
-  kwargs = dict(config['task_kwargs'])
-  if initial_successes is None:
-    return kwargs, None
-  return dict(kwargs, initial_successes=initial_successes), initial_successes
-
-
 def _evaluate(config, curriculum_state, predict, episodes, seed,
               initial_successes, max_episode_steps, progress_bar=False):
   """Runs `predict` on the task of a training `config`; returns the
@@ -75,11 +67,8 @@ def _evaluate(config, curriculum_state, predict, episodes, seed,
   from . import common
   from . import progress
   # pylint: enable=g-import-not-at-top
-  task_kwargs, used_successes = _task_kwargs(config, initial_successes)
-  limit = max_episode_steps or config['max_episode_steps']
-  env = common.make_env(config['task'], task_kwargs, limit)
-  if used_successes is None:
-    env.set_curriculum_state(curriculum_state)
+  env, task_kwargs, used_successes, limit = common.policy_env(
+      config, curriculum_state, initial_successes, max_episode_steps)
   with progress.bar(f'{config["task"]} episodes', total=episodes,
                     enabled=progress_bar) as bar:
     results = common.run_episodes(env, predict, episodes, seed=seed,
@@ -95,21 +84,13 @@ def _evaluate(config, curriculum_state, predict, episodes, seed,
 def evaluate_checkpoint(path, episodes, seed, initial_successes=None,
                         max_episode_steps=None, progress_bar=False):
   """Runs one checkpoint; returns its summary dict (JSON-ready)."""
-  # pylint: disable=g-import-not-at-top
-  from . import common
-  from . import ppo
-  import torch
-  # pylint: enable=g-import-not-at-top
-  torch.set_num_threads(ppo.rollout_threads(None, n_envs=1))
-  state = common.load_training_state(path)
-  config = state['config']
-  model = common.load_ppo(path, device='cpu')
-  predict = lambda o: model.predict(o, deterministic=True)[0]
+  from . import common  # pylint: disable=g-import-not-at-top
+  policy = common.load_checkpoint_policy(path)
   summary, task_kwargs = _evaluate(
-      config, state['rng']['curricula'][0], predict, episodes, seed,
+      policy.config, policy.curriculum_state, policy.predict, episodes, seed,
       initial_successes, max_episode_steps, progress_bar)
-  summary.update(checkpoint=path, step=state['step'])
-  return summary, predict, config, task_kwargs
+  summary.update(checkpoint=path, step=policy.step)
+  return summary, policy.predict, policy.config, task_kwargs
 
 
 def evaluate_pretrained(name, episodes, seed, initial_successes=None,
@@ -117,15 +98,13 @@ def evaluate_pretrained(name, episodes, seed, initial_successes=None,
   """Runs a shipped policy (`pretrained:<task>`); as `evaluate_checkpoint`.
   Without `initial_successes` it runs at the curriculum level its run
   reached."""
-  from . import pretrained  # pylint: disable=g-import-not-at-top
-  policy = pretrained.load(name)
-  config = policy.metadata
+  from . import common  # pylint: disable=g-import-not-at-top
+  policy = common.load_pretrained_policy(name)
   summary, task_kwargs = _evaluate(
-      config, config['curriculum_state'], policy, episodes, seed,
+      policy.config, policy.curriculum_state, policy.predict, episodes, seed,
       initial_successes, max_episode_steps, progress_bar)
-  summary.update(checkpoint=pretrained.PREFIX + policy.task,
-                 step=config['step'])
-  return summary, policy, config, task_kwargs
+  summary.update(checkpoint=policy.source, step=policy.step)
+  return summary, policy.predict, policy.config, task_kwargs
 
 
 def save_video(path, predict, config, task_kwargs, seed, max_steps=None,

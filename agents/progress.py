@@ -1,4 +1,5 @@
-"""Progress bars of the binaries: evaluate's episodes, render's frames.
+"""Progress bars of the binaries: evaluate's episodes, render's frames,
+sweep's steps of all its trials.
 
 They are rich bars, as training's (`agents.train --progress_bar`, drawn by
 Stable-Baselines3 through tqdm's rich front end), and they are drawn only
@@ -58,9 +59,12 @@ class _Bar:
 
 
 @contextlib.contextmanager
-def bar(description, total, enabled=True):
+def bar(description, total, enabled=True, stdout_above=False):
   """Yields a bar with `advance(amount=1)` and `update(completed, total)`;
-  draws it on stderr while the block runs when `shown(enabled)`."""
+  draws it on stderr while the block runs when `shown(enabled)`.
+  `stdout_above`: lines printed to stdout meanwhile (a sweep's trial
+  events) are drawn above the bar, through its console, instead of
+  breaking into it; without a bar they go to stdout as they are."""
   if not shown(enabled):
     yield _NoBar()
     return
@@ -76,9 +80,9 @@ def bar(description, total, enabled=True):
       rich_progress.TextColumn('['), rich_progress.TimeElapsedColumn(),
       rich_progress.TextColumn('<'), rich_progress.TimeRemainingColumn(),
       rich_progress.TextColumn(']'))
-  # stdout is left alone (the results); what else is written to stderr
-  # meanwhile (warnings, logs) is printed above the bar.
+  # stdout is left alone (the results) unless `stdout_above`; what else is
+  # written to stderr meanwhile (warnings, logs) is printed above the bar.
   with rich_progress.Progress(*columns, console=Console(file=sys.stderr),
-                              redirect_stdout=False,
+                              redirect_stdout=stdout_above,
                               redirect_stderr=True) as progress:
     yield _Bar(progress, progress.add_task(description, total=total))

@@ -91,13 +91,17 @@ _TORCH_THREADS = flags.DEFINE_integer(
     'one per core; default: one per core with --n_envs=1, where the other '
     'cores idle during batch-1 inference, else 1, so that SubprocVecEnv '
     'workers keep their cores). See --update_threads for the PPO update. An '
-    'execution setting: the PPO computation is the same.', lower_bound=0)
+    'execution setting: the same PPO computation, summed in another order, '
+    'so runs with different counts are not bit for bit the same (their '
+    'actions differ at float rounding, then their episodes drift apart).',
+    lower_bound=0)
 _UPDATE_THREADS = flags.DEFINE_integer(
     'update_threads', 0, 'torch CPU threads during the PPO update only (0: '
     'one per core). The environments are idle during the update, so it can '
     'use every core: on the 2-core build machine 2 threads made the update '
     '1.55x faster than 1 (but 6x slower while another job held a core; then '
-    'pass 1). An execution setting: the PPO computation is the same.',
+    'pass 1). An execution setting, as --torch_threads: the same '
+    'computation, not bit for bit.',
     lower_bound=0)
 _PIN_WORKERS = flags.DEFINE_bool(
     'pin_workers', True, 'With --n_envs > 1: pin SubprocVecEnv worker i to '
@@ -107,9 +111,6 @@ _PIN_WORKERS = flags.DEFINE_bool(
 _PLOT = flags.DEFINE_bool('plot', True, 'Write curves.png at the end.')
 
 EVAL_SEED_OFFSET = 10_000  # the evaluation env's seed is seed + this.
-# Settings that a resumed run must share with its checkpoint.
-_RESUME_KEYS = ('task', 'task_kwargs', 'n_envs', 'max_episode_steps',
-                'ppo_kwargs', 'seed')
 
 
 def ppo_kwargs_from_flags():
@@ -127,9 +128,13 @@ def ppo_kwargs_from_flags():
 
 
 class Trainer:
-  """Owns the model, the envs, the logs and the checkpoint state."""
+  """Owns the model, the envs, the logs and the checkpoint state.
 
-  def __init__(self, config):
+  `config` is what `_config_from_flags` builds from this binary's flags;
+  `command` is the command line recorded in invocations.jsonl (default:
+  this process's; agents.sweep passes the sweep's)."""
+
+  def __init__(self, config, command=None):
     # Heavy imports here, so `--help` and flag errors are fast.
     # pylint: disable=g-import-not-at-top
     import numpy as np
@@ -185,7 +190,7 @@ class Trainer:
       json.dump({k: v for k, v in config.items()}, file, indent=2,
                 sort_keys=True)
     common.record_invocation(self.logdir, 0 if self.state is None
-                             else self.state['step'])
+                             else self.state['step'], command=command)
     self.model.set_logger(sb3_logger.Logger(folder=None, output_formats=[]))
     self.writer = tensorboard.SummaryWriter(
         os.path.join(self.logdir, 'tensorboard'), purge_step=purge_step)
@@ -197,7 +202,7 @@ class Trainer:
     state = common.load_training_state(path)
     saved = state['config']
     different = [f'{k}: checkpoint {saved.get(k)!r}, flags '
-                 f'{self.config[k]!r}' for k in _RESUME_KEYS
+                 f'{self.config[k]!r}' for k in common.RESUME_KEYS
                  if saved.get(k) != self.config[k]]
     if different:
       raise common.UsageError(
@@ -300,6 +305,7 @@ class Trainer:
           f'eval reward {row["eval_mean_reward"]:.1f}, train reward '
           f'{row["train_mean_reward"]:.1f} over {len(episodes)} episodes, '
           f'{row["steps_per_second"]:.0f} steps/s', flush=True)
+    return row
 
   def checkpoint(self, step):
     state = dict(format=self._common.CHECKPOINT_FORMAT, step=step,

@@ -1,0 +1,459 @@
+"""The experiments of the paper's Sec. IV, each a named grid of training runs.
+
+The library part of `agents.sweep` (no flags and no Ray here, so that any
+binary, Ray's workers and the tests can import it):
+
+- `EXPERIMENTS`: each experiment defined once, with the paper's figure it
+  reproduces: tasks x conditions (a condition is a set of task kwargs: the
+  ablations) x seeds.
+- `Trial` and `train_config`: one trial is one agents.train run, with the
+  configuration agents.train builds from its flags.
+- `write_summary` and `plot_experiment`: `summary.csv` and the experiment's
+  figure from the trials' folders.
+
+A sweep's folder (`--logdir`) holds one folder per trial,
+`<task>/<condition>/seed_<seed>`, with what agents.train writes
+(metrics.csv, tensorboard/, checkpoints/, config.json, curves.png,
+invocations.jsonl) and three files of the sweep's: `trial.json` (the trial
+and the agents.train command that runs it alone), `train.log` (its output)
+and, after a failure, `error.txt` (the traceback). Beside them:
+`sweep.json` (the grid and the settings, which a re-run must repeat),
+`summary.csv`, `<experiment>.png` and `ray/` (Ray Tune's experiment state).
+"""
+
+import csv
+import dataclasses
+import json
+import math
+import os
+import textwrap
+import types
+import typing
+import warnings
+
+from dexdlo_suite import suite
+
+SWEEP_JSON = 'sweep.json'
+SUMMARY_CSV = 'summary.csv'
+TRIAL_JSON = 'trial.json'
+TRIAL_LOG = 'train.log'
+ERROR_TXT = 'error.txt'
+RAY_DIR = 'ray'  # Ray Tune's storage_path: experiment state, trial results.
+
+
+@dataclasses.dataclass(frozen=True)
+class Condition:
+  """One arm of an experiment: `task_kwargs` on top of the task's own."""
+  name: str  # --conditions and the trial folder.
+  label: str  # the figure's legend.
+  task_kwargs: types.MappingProxyType = dataclasses.field(compare=False)
+
+
+@dataclasses.dataclass(frozen=True)
+class Experiment:
+  name: str  # --experiment.
+  paper: str  # what it reproduces.
+  tasks: typing.Tuple[str, ...]
+  conditions: typing.Tuple[Condition, ...]
+
+  def condition(self, name):
+    return next(c for c in self.conditions if c.name == name)
+
+
+def _condition(name, label, **task_kwargs):
+  return Condition(name, label, types.MappingProxyType(task_kwargs))
+
+
+FULL = _condition('full', 'full')
+
+
+def _reward_ablation(*removed):
+  """The paper's reward without `removed` (dexdlo_suite.tasks.base
+  REWARD_ABLATIONS): 'no_controlled_gating' pays r_reach's positive part
+  outside the controlled state too; 'no_disabled' drops r_disabled and its
+  failure."""
+  labels = {'no_controlled_gating': 'no 1_controlled gating',
+            'no_disabled': 'no R_disabled'}
+  return _condition('+'.join(removed), ', '.join(labels[r] for r in removed),
+                    reward_ablations=list(removed))
+
+
+# The paper's numbered observation groups (Fig. 8 c, d) and the
+# observation_ablations that remove them (dexdlo_suite.tasks.base).
+OBSERVATION_GROUPS = {
+    '①': 'no_palm',  # palm position, DLO-to-palm vectors (and distances): 103.
+    '②': 'no_joint_velocities',  # hand joint velocities: 24.
+    '③': 'nine_keypoints',  # 16 of the 25 keypoints: 192.
+}
+
+
+def _observation_ablation(*groups):
+  return _condition('+'.join(OBSERVATION_GROUPS[g] for g in groups),
+                    '−' + ''.join(groups),
+                    observation_ablations=[OBSERVATION_GROUPS[g]
+                                           for g in groups])
+
+
+def _registry(*experiments):
+  """name -> Experiment; refuses a name twice, within an experiment too."""
+  registry = {}
+  for experiment in experiments:
+    names = [c.name for c in experiment.conditions]
+    if experiment.name in registry or len(set(names)) != len(names):
+      raise ValueError(f'Duplicate experiment or condition: {experiment}.')
+    registry[experiment.name] = experiment
+  return types.MappingProxyType(registry)
+
+
+EXPERIMENTS = _registry(
+    Experiment(
+        'main', 'Sec. IV-B, Fig. 5 (grab right, grab left, pull) and Fig. 6 '
+        '(end-tip control, bend): the five tasks with the paper\'s reward '
+        'and observations', suite.TASK_NAMES, (FULL,)),
+    Experiment(
+        'reward_ablation', 'Sec. IV-D, Fig. 8 (a) success rate and (b) '
+        'reward: grab right without the pose-regularized reward terms, one '
+        'or both', ('grab_right',),
+        (FULL, _reward_ablation('no_controlled_gating'),
+         _reward_ablation('no_disabled'),
+         _reward_ablation('no_controlled_gating', 'no_disabled'))),
+    Experiment(
+        # The paper removes ①, ② and ③ one at a time and "gradually": ①
+        # then ② then ③ together, the combinations its caption mentions.
+        'observation_ablation', 'Sec. IV-D, Fig. 8 (c) success rate and (d) '
+        'reward: grab right without observation groups ① (palm and '
+        'DLO-palm vectors), ② (joint velocities), ③ (16 of the 25 '
+        'keypoints), and ①② and ①②③ together', ('grab_right',),
+        (_condition('full', 'full obs'), _observation_ablation('①'),
+         _observation_ablation('②'), _observation_ablation('③'),
+         _observation_ablation('①', '②'),
+         _observation_ablation('①', '②', '③'))),
+)
+
+
+def _usage_error(message):
+  from . import common  # pylint: disable=g-import-not-at-top
+  return common.UsageError(message)
+
+
+def get(name):
+  """The experiment `name`, or a UsageError listing the valid ones."""
+  if name not in EXPERIMENTS:
+    raise _usage_error(f'--experiment={name!r} is not an experiment; valid: '
+                       f'{", ".join(EXPERIMENTS)}.')
+  return EXPERIMENTS[name]
+
+
+def narrow(experiment, tasks=None, conditions=None):
+  """(tasks, conditions) of `experiment`, narrowed to the names given (in
+  the experiment's order); a UsageError lists the valid names of an unknown
+  one."""
+  def pick(flag, names, valid):
+    if not names:
+      return tuple(valid)
+    unknown = [n for n in names if n not in valid]
+    if unknown:
+      raise _usage_error(
+          f'--{flag}: {", ".join(map(repr, unknown))} not in experiment '
+          f'{experiment.name!r}; valid: {", ".join(valid)}.')
+    return tuple(n for n in valid if n in names)
+  tasks = pick('tasks', tasks, experiment.tasks)
+  names = pick('conditions', conditions,
+               [c.name for c in experiment.conditions])
+  return tasks, tuple(experiment.condition(n) for n in names)
+
+
+# agents.train's (and agents.sweep's) flag of each PPO keyword argument.
+_PPO_FLAGS = {'n_steps': 'ppo_n_steps', 'batch_size': 'ppo_batch_size',
+              'n_epochs': 'ppo_n_epochs'}
+
+
+@dataclasses.dataclass(frozen=True)
+class Settings:
+  """What every trial of a sweep trains with (agents.train's flags of the
+  same names; None: agents.train's default)."""
+  total_steps: int = 1_000_000
+  eval_every: int = 10_000
+  eval_episodes: int = 10
+  checkpoint_every: int = 50_000
+  max_episode_steps: typing.Optional[int] = None
+  ppo_kwargs: dict = dataclasses.field(default_factory=dict)
+  cpus_per_trial: int = 1  # Ray's CPUs, and the trial's torch threads.
+
+  def flags(self):
+    """agents.sweep's flags that give these settings: name -> value."""
+    values = dataclasses.asdict(self)
+    ppo_kwargs = values.pop('ppo_kwargs')
+    values.update({_PPO_FLAGS[key]: ppo_kwargs.get(key) for key in _PPO_FLAGS})
+    return values
+
+
+@dataclasses.dataclass(frozen=True)
+class Trial:
+  task: str
+  condition: Condition
+  seed: int
+
+  @property
+  def name(self):
+    return f'{self.task}/{self.condition.name}/seed_{self.seed}'
+
+  def logdir(self, root):
+    return os.path.join(os.path.abspath(root), self.task, self.condition.name,
+                        f'seed_{self.seed}')
+
+
+def grid(tasks, conditions, seeds):
+  """Every trial: tasks x conditions x seeds 0..seeds-1, in that order."""
+  return [Trial(task, condition, seed) for task in tasks
+          for condition in conditions for seed in range(seeds)]
+
+
+def train_config(trial, root, settings):
+  """The agents.train configuration of `trial` (what its
+  `_config_from_flags` builds from `train_command`'s flags): one
+  environment, as the paper; `--resume`, so that a re-run continues the
+  trial's folder; torch threads = the CPUs Ray gives the trial."""
+  return dict(
+      task=trial.task, task_kwargs=json.loads(json.dumps(
+          dict(trial.condition.task_kwargs))),
+      total_steps=settings.total_steps, seed=trial.seed, n_envs=1,
+      logdir=trial.logdir(root), eval_every=settings.eval_every,
+      eval_episodes=settings.eval_episodes,
+      checkpoint_every=settings.checkpoint_every, keep_checkpoints=2,
+      resume=True, max_episode_steps=settings.max_episode_steps,
+      ppo_kwargs=dict(settings.ppo_kwargs), device='cpu', progress_bar=False,
+      torch_threads=settings.cpus_per_trial,
+      update_threads=settings.cpus_per_trial, pin_workers=True, plot=True)
+
+
+def train_command(config):
+  """The agents.train command line that trains `config` alone (the trial
+  of a sweep, outside it)."""
+  command = ['python', '-m', 'agents.train', f'--task={config["task"]}',
+             f'--seed={config["seed"]}',
+             f'--total_steps={config["total_steps"]}',
+             f'--logdir={config["logdir"]}',
+             f'--eval_every={config["eval_every"]}',
+             f'--eval_episodes={config["eval_episodes"]}',
+             f'--checkpoint_every={config["checkpoint_every"]}',
+             f'--torch_threads={config["torch_threads"]}',
+             f'--update_threads={config["update_threads"]}',
+             f'--device={config["device"]}', '--resume',
+             '--noprogress_bar']
+  if config['task_kwargs']:
+    command.append(f'--task_kwargs={json.dumps(config["task_kwargs"])}')
+  if config['max_episode_steps'] is not None:
+    command.append(f'--max_episode_steps={config["max_episode_steps"]}')
+  for key, value in sorted(config['ppo_kwargs'].items()):
+    command.append(f'--{_PPO_FLAGS[key]}={value}')
+  return command
+
+
+def sweep_record(experiment, tasks, conditions, seeds, settings):
+  """What `sweep.json` holds: agents.sweep's flags that make the grid and
+  the settings, name -> value. A re-run on the same folder must give the
+  same (`check_same_sweep`)."""
+  return dict(experiment=experiment.name, tasks=list(tasks),
+              conditions=[c.name for c in conditions], seeds=seeds,
+              **settings.flags())
+
+
+def check_same_sweep(logdir, record):
+  """Writes `sweep.json` in a new sweep folder; in one that has it, raises
+  a UsageError naming what differs unless `record` is the same."""
+  path = os.path.join(logdir, SWEEP_JSON)
+  if not os.path.exists(path):
+    with open(path, 'w') as file:
+      json.dump(record, file, indent=2)
+    return
+  with open(path) as file:
+    saved = json.load(file)
+  different = [f'--{key}: {saved.get(key)!r} there, {value!r} now'
+               for key, value in record.items() if saved.get(key) != value]
+  if different:
+    raise _usage_error(
+        f'--logdir={logdir!r} holds another sweep ({"; ".join(different)}). '
+        'Re-run its command to resume it, or choose another --logdir.')
+
+
+def write_trial_record(trial, config, sweep_command):
+  with open(os.path.join(config['logdir'], TRIAL_JSON), 'w') as file:
+    json.dump(dict(name=trial.name, task=trial.task,
+                   condition=trial.condition.name, seed=trial.seed,
+                   task_kwargs=config['task_kwargs'],
+                   sweep_command=list(sweep_command),
+                   train_command=train_command(config)), file, indent=2)
+
+
+# --- What a trial's folder says. ---
+
+
+def trial_metrics(logdir):
+  """The rows of a trial's metrics.csv ([] before its first)."""
+  from . import common  # pylint: disable=g-import-not-at-top
+  path = os.path.join(logdir, common.METRICS_CSV)
+  return common.read_metrics(path) if os.path.exists(path) else []
+
+
+def trial_error(logdir):
+  """The last line of a trial's error.txt (the exception), or None."""
+  path = os.path.join(logdir, ERROR_TXT)
+  if not os.path.exists(path):
+    return None
+  with open(path) as file:
+    lines = [line.strip() for line in file if line.strip()]
+  return lines[-1] if lines else 'failed (empty error.txt)'
+
+
+SUMMARY_COLUMNS = (
+    'task', 'condition', 'seed',
+    'status',  # finished, failed or unfinished (interrupted, not yet run).
+    'steps',  # the last evaluation's environment step.
+    'final_eval_success_rate', 'best_eval_success_rate', 'best_eval_step',
+    'final_eval_mean_reward',
+    'final_train_mean_reward',  # training episodes since the previous row.
+    'final_eval_time_to_success_s',  # mean over its successful episodes.
+    'wall_seconds',  # training and evaluation time (metrics.csv), resumes
+                     # summed, the work a kill lost not counted.
+    'error',  # failed: the exception (the traceback is in error.txt).
+    'logdir',
+)
+
+
+def summary_row(trial, root, total_steps, error=None):
+  """One `summary.csv` row from the trial's folder; `error`: why it
+  failed (None: it did not)."""
+  logdir = trial.logdir(root)
+  rows = trial_metrics(logdir)
+  nan = math.nan
+  last = rows[-1] if rows else {}
+  evaluated = [r for r in rows if not math.isnan(r['eval_success_rate'])]
+  best = max(evaluated, key=lambda r: r['eval_success_rate'], default={})
+  steps = int(last.get('step', 0))
+  if error:
+    status = 'failed'
+  elif rows and steps >= total_steps:
+    status = 'finished'
+  else:
+    status = 'unfinished'
+  return dict(
+      task=trial.task, condition=trial.condition.name, seed=trial.seed,
+      status=status, steps=steps,
+      final_eval_success_rate=last.get('eval_success_rate', nan),
+      best_eval_success_rate=best.get('eval_success_rate', nan),
+      best_eval_step=int(best['step']) if best else '',
+      final_eval_mean_reward=last.get('eval_mean_reward', nan),
+      final_train_mean_reward=last.get('train_mean_reward', nan),
+      final_eval_time_to_success_s=last.get('eval_mean_time_to_success_s',
+                                            nan),
+      wall_seconds=(last.get('wall_seconds', 0.0)
+                    + sum(r['eval_seconds'] for r in rows
+                          if not math.isnan(r['eval_seconds']))),
+      error=error or '', logdir=os.path.relpath(logdir, root))
+
+
+def write_summary(trials, root, total_steps, errors):
+  """Writes `<root>/summary.csv`, one row per trial; `errors`: trial name
+  -> its error for the failed ones. Returns (path, rows)."""
+  rows = [summary_row(t, root, total_steps, errors.get(t.name))
+          for t in trials]
+  path = os.path.join(root, SUMMARY_CSV)
+  temporary = path + '.tmp'
+  with open(temporary, 'w', newline='') as file:
+    writer = csv.DictWriter(file, fieldnames=SUMMARY_COLUMNS)
+    writer.writeheader()
+    writer.writerows(rows)
+  os.replace(temporary, path)
+  return path, rows
+
+
+# --- The figure. ---
+
+_PANELS_PER_ROW = 3  # Fig. 5's row of three; Fig. 6's two go below.
+
+
+def _seeds(count):
+  return f'{count} seed{"" if count == 1 else "s"}'
+
+
+def plot_experiment(experiment, trials, root, output):
+  """The experiment's figure in the paper's layout, the mean +- std over
+  the seeds that logged each step (agents.curves):
+
+  - one condition (`main`, Figs. 5 and 6): a panel per task, success rate
+    (blue, left axis) and mean training reward (red, right axis), as
+    agents.plot draws one run;
+  - several conditions (the ablations, Fig. 8): a row per task, (a) the
+    success rate and (b) the mean reward, one line per condition, with a
+    legend.
+
+  Trials without metrics yet are left out. Returns `output`."""
+  import matplotlib  # pylint: disable=g-import-not-at-top
+  matplotlib.use('Agg')
+  from matplotlib import pyplot as plt  # pylint: disable=g-import-not-at-top
+  from . import curves  # pylint: disable=g-import-not-at-top
+
+  def logdirs(task, condition):
+    return [t.logdir(root) for t in trials
+            if (t.task, t.condition) == (task, condition)
+            and trial_metrics(t.logdir(root))]
+
+  tasks = list(dict.fromkeys(t.task for t in trials))
+  conditions = list(dict.fromkeys(t.condition for t in trials))
+  letters = iter('abcdefghijklmnopqrstuvwxyz')
+  if len(conditions) == 1:
+    columns = min(len(tasks), _PANELS_PER_ROW)
+    rows = math.ceil(len(tasks) / columns)
+    figure, axes = plt.subplots(rows, columns, figsize=(5 * columns,
+                                                        3.6 * rows),
+                                squeeze=False)
+    for axis in axes.flat[len(tasks):]:
+      axis.set_visible(False)
+    for axis, task in zip(axes.flat, tasks):
+      runs = logdirs(task, conditions[0])
+      reward_axis = axis.twinx()
+      for panel, column, color, label in (
+          (axis, 'eval_success_rate', curves.SUCCESS_COLOR, 'success rate'),
+          (reward_axis, 'train_mean_reward', curves.REWARD_COLOR,
+           'mean episode reward')):
+        if runs:
+          curves.draw_mean_std(panel, *curves.aligned(runs, column,
+                                                      every_step=True),
+                               color, label)
+        panel.set_ylabel(label, color=color)
+        panel.tick_params(axis='y', labelcolor=color)
+      axis.set_ylim(-0.02, 1.02)
+      axis.set_xlabel('environment steps')
+      axis.set_title(f'({next(letters)}) {task} ({_seeds(len(runs))})')
+  else:
+    figure, axes = plt.subplots(len(tasks), 2, figsize=(11, 3.8 * len(tasks)),
+                                squeeze=False)
+    colors = plt.get_cmap('tab10').colors
+    for row, task in zip(axes, tasks):
+      for axis, column, label in (
+          (row[0], 'eval_success_rate', 'success rate'),
+          (row[1], 'train_mean_reward', 'mean episode reward')):
+        for index, condition in enumerate(conditions):
+          runs = logdirs(task, condition)
+          if runs:
+            curves.draw_mean_std(
+                axis, *curves.aligned(runs, column, every_step=True),
+                colors[index % len(colors)],
+                f'{condition.label} ({_seeds(len(runs))})')
+        axis.set_xlabel('environment steps')
+        axis.set_ylabel(label)
+        axis.set_title(f'({next(letters)}) {task}: {label}')
+        if column == 'eval_success_rate':
+          axis.set_ylim(-0.02, 1.02)
+        with warnings.catch_warnings():  # No run has metrics yet.
+          warnings.simplefilter('ignore', UserWarning)
+          axis.legend(fontsize='small')
+  width_inches = figure.get_size_inches()[0]
+  figure.suptitle(textwrap.fill(f'{experiment.name}: {experiment.paper}',
+                                width=int(width_inches * 15)),
+                  fontsize='small')
+  figure.tight_layout()
+  figure.savefig(output, dpi=120)
+  plt.close(figure)
+  return output
