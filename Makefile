@@ -19,7 +19,9 @@ $(VENV)/.installed: setup.py dexdlo_suite/_contact.c
 	$(PY) -m pip install -q --upgrade pip
 	# CPU torch first: a later unpinned resolution would pull CUDA.
 	$(PY) -m pip install -q torch==2.13.0
-	$(PY) -m pip install -q -e '.[train,render,test]'
+	# sweep and tsne: Ray Tune and scikit-learn, which tests/test_sweep.py
+	# and tests/test_tsne.py need (about 16 s more with a warm pip cache).
+	$(PY) -m pip install -q -e '.[train,render,test,sweep,tsne]'
 	touch $@
 
 setup: $(VENV)/.installed

@@ -30,6 +30,8 @@ CONSOLE_SCRIPTS = {
     'dexdlo-render': 'render',
     'dexdlo-plot': 'plot',
     'dexdlo-benchmark': 'benchmark',
+    'dexdlo-sweep': 'sweep',
+    'dexdlo-tsne': 'tsne',
 }
 
 setuptools.setup(
@@ -75,6 +77,15 @@ setuptools.setup(
             'imageio-ffmpeg>=0.5',
             'pillow>=10.1',  # ImageFont.load_default(size=...)
             'rich>=13',  # The frames' progress bar (agents/progress.py).
+        ],
+        # agents.sweep: the paper's experiments on Ray Tune (2.61 is the
+        # version tested; every machine of a cluster needs the same).
+        'sweep': [
+            'ray[tune]>=2.61',
+        ],
+        # agents.tsne: the t-SNE of the hand's joints (1.9 tested).
+        'tsne': [
+            'scikit-learn>=1.9',
         ],
         'test': [
             'pytest>=8',

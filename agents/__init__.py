@@ -1,11 +1,12 @@
-"""Binaries (absl flags): train, evaluate, plot, render and benchmark.
+"""Binaries (absl flags): train, evaluate, plot, render, benchmark, sweep
+and tsne.
 
 In a checkout this folder is the package `agents` (`python -m agents.train`).
 Installed, it is `dexdlo_suite_agents` (setup.py's package_dir), a name no
 other project's `agents` can take, and its binaries are the console scripts
-dexdlo-train, dexdlo-evaluate, dexdlo-render, dexdlo-plot and
-dexdlo-benchmark (each module's `run`). The modules import one another
-relatively (`from . import common`), which works under both names.
+dexdlo-train, dexdlo-evaluate, dexdlo-render, dexdlo-plot, dexdlo-benchmark,
+dexdlo-sweep and dexdlo-tsne (each module's `run`). The modules import one
+another relatively (`from . import common`), which works under both names.
 
 Every binary runs through `run_main`: a user's mistake ends it with one line,
 `Error: <message>`, and exit status 1; `--debug_traceback` shows the

@@ -16,18 +16,21 @@ import pytest
 
 _REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 _AGENTS_PACKAGE = 'dexdlo_suite_agents'
-_SCRIPTS = {  # console script -> agents module (the list).
+_SCRIPTS = {  # console script -> agents module.
     'dexdlo-train': 'train',
     'dexdlo-evaluate': 'evaluate',
     'dexdlo-render': 'render',
     'dexdlo-plot': 'plot',
     'dexdlo-benchmark': 'benchmark',
+    'dexdlo-sweep': 'sweep',
+    'dexdlo-tsne': 'tsne',
 }
 _TIMEOUT = 120  # s; importing the benchmark imports MuJoCo and Gymnasium.
 # A flag each module defines: --help must list it (`  --name: help`, a
 # form the docstrings, which --help also prints, do not have).
 _A_FLAG = {'train': 'total_steps', 'evaluate': 'checkpoint',
-           'render': 'snapshot', 'plot': 'logdirs', 'benchmark': 'vec_rounds'}
+           'render': 'snapshot', 'plot': 'logdirs', 'benchmark': 'vec_rounds',
+           'sweep': 'max_concurrent', 'tsne': 'perplexity'}
 
 
 @pytest.fixture(name='metadata', scope='module')
