@@ -112,10 +112,11 @@ def test_measure_vec_reports_both_environments():
 def test_measure_machine_reports_the_machine_probe():
   result = benchmark.measure_machine('bend', 0, seconds=0.5, rounds=1,
                                      repeats=100)
+  # What the figures are depends on how busy the machine is, not on this
+  # code: only what each is (a time, a spread, a correlation, a ratio of
+  # two processes' throughput to one's) is checked.
   assert result['repeat_step_us'] > 0
-  assert 0 <= result['repeat_step_cv'] < 1
+  assert 0 <= result['repeat_step_cv'] < float('inf')
   assert -1 <= result['repeat_step_lag1'] <= 1
   (scaling,) = result['parallel_compute_scaling']
-  # A ratio of two processes' throughput to one's: what it is depends on how
-  # busy the machine is, not on this code, so only its range is checked.
   assert 0 < scaling < 2.5
