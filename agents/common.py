@@ -454,11 +454,17 @@ def truncate_metrics(path, max_step):
     rows = list(csv.DictReader(file))
   kept = [row for row in rows
           if None not in row.values() and float(row['step']) <= max_step]
+  write_csv(path, METRICS_COLUMNS, kept)
+
+
+def write_csv(path, columns, rows):
+  """Writes `rows` (dicts) under the header `columns` to `path` atomically:
+  a kill leaves the old file or the new one, never half of one."""
   temporary = path + '.tmp'
   with open(temporary, 'w', newline='') as file:
-    writer = csv.DictWriter(file, fieldnames=METRICS_COLUMNS)
+    writer = csv.DictWriter(file, fieldnames=columns)
     writer.writeheader()
-    writer.writerows(kept)
+    writer.writerows(rows)
   os.replace(temporary, path)
 
 

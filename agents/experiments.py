@@ -21,7 +21,6 @@ and, after a failure, `error.txt` (the traceback). Beside them:
 `summary.csv`, `<experiment>.png` and `ray/` (Ray Tune's experiment state).
 """
 
-import csv
 import dataclasses
 import json
 import math
@@ -358,13 +357,9 @@ def write_summary(trials, root, total_steps, errors):
   -> its error for the failed ones. Returns (path, rows)."""
   rows = [summary_row(t, root, total_steps, errors.get(t.name))
           for t in trials]
+  from . import common  # pylint: disable=g-import-not-at-top
   path = os.path.join(root, SUMMARY_CSV)
-  temporary = path + '.tmp'
-  with open(temporary, 'w', newline='') as file:
-    writer = csv.DictWriter(file, fieldnames=SUMMARY_COLUMNS)
-    writer.writeheader()
-    writer.writerows(rows)
-  os.replace(temporary, path)
+  common.write_csv(path, SUMMARY_COLUMNS, rows)
   return path, rows
 
 
