@@ -64,6 +64,8 @@ import numpy as np
 
 from dexdlo_suite import suite
 
+from . import defaults
+
 # mujoco is imported where it is used, not here: with a MUJOCO_GL it
 # refuses, its import raises, and run_main reports that as one line only
 # once main runs.
@@ -116,7 +118,7 @@ _UPDATE_THREADS = flags.DEFINE_integer(
 _OUTPUT = flags.DEFINE_string('output', None, 'Where to write the JSON.')
 
 PHYSICS_SUBSTEPS = 5  # 10 ms control step / 2 ms physics step.
-PPO_TOTAL_STEPS = 1_000_000  # the paper's training length per run.
+PPO_TOTAL_STEPS = defaults.TOTAL_STEPS  # the paper's training length.
 PPO_N_STEPS = 2048  # SB3's default rollout length.
 
 

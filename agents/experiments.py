@@ -32,6 +32,8 @@ import warnings
 
 from dexdlo_suite import suite
 
+from . import defaults
+
 SWEEP_JSON = 'sweep.json'
 SUMMARY_CSV = 'summary.csv'
 TRIAL_JSON = 'trial.json'
@@ -171,10 +173,10 @@ _PPO_FLAGS = {'n_steps': 'ppo_n_steps', 'batch_size': 'ppo_batch_size',
 class Settings:
   """What every trial of a sweep trains with (agents.train's flags of the
   same names; None: agents.train's default)."""
-  total_steps: int = 1_000_000
-  eval_every: int = 10_000
-  eval_episodes: int = 10
-  checkpoint_every: int = 50_000
+  total_steps: int = defaults.TOTAL_STEPS
+  eval_every: int = defaults.EVAL_EVERY
+  eval_episodes: int = defaults.EVAL_EPISODES
+  checkpoint_every: int = defaults.CHECKPOINT_EVERY
   max_episode_steps: typing.Optional[int] = None
   ppo_kwargs: dict = dataclasses.field(default_factory=dict)
   cpus_per_trial: int = 1  # Ray's CPUs, and the trial's torch threads.

@@ -52,6 +52,8 @@ import sys
 from absl import app
 from absl import flags
 
+from . import defaults
+
 _EXPERIMENT = flags.DEFINE_string(
     'experiment', None, 'The experiment: main (Fig. 5 and 6), '
     'reward_ablation (Fig. 8 a, b) or observation_ablation (Fig. 8 c, d).')
@@ -69,16 +71,20 @@ _SEEDS = flags.DEFINE_integer(
     'seeds', 3, 'Seeds per task and condition: 0, 1, ..., seeds-1 (the '
     'paper: 3).', lower_bound=1)
 _TOTAL_STEPS = flags.DEFINE_integer(
-    'total_steps', 1_000_000, 'Environment steps of each trial (the paper: '
+    'total_steps', defaults.TOTAL_STEPS,
+    'Environment steps of each trial (the paper: '
     '1e6); agents.train --total_steps.', lower_bound=1)
 _EVAL_EVERY = flags.DEFINE_integer(
-    'eval_every', 10_000, 'Evaluate each trial every this many steps (the '
+    'eval_every', defaults.EVAL_EVERY,
+    'Evaluate each trial every this many steps (the '
     'paper: 1e4); agents.train --eval_every.', lower_bound=1)
 _EVAL_EPISODES = flags.DEFINE_integer(
-    'eval_episodes', 10, 'Deterministic episodes per evaluation; '
+    'eval_episodes', defaults.EVAL_EPISODES,
+    'Deterministic episodes per evaluation; '
     'agents.train --eval_episodes.', lower_bound=0)
 _CHECKPOINT_EVERY = flags.DEFINE_integer(
-    'checkpoint_every', 50_000, 'Checkpoint each trial every this many steps '
+    'checkpoint_every', defaults.CHECKPOINT_EVERY,
+    'Checkpoint each trial every this many steps '
     '(and at its end): what a kill can lose; agents.train '
     '--checkpoint_every.', lower_bound=1)
 _LOGDIR = flags.DEFINE_string(

@@ -33,9 +33,12 @@ from absl import flags
 
 from dexdlo_suite import suite
 
+from . import defaults
+
 _TASK = flags.DEFINE_enum('task', None, suite.TASK_NAMES, 'Task to train.')
 _TOTAL_STEPS = flags.DEFINE_integer(
-    'total_steps', 1_000_000, 'Environment steps (all envs together); the '
+    'total_steps', defaults.TOTAL_STEPS,
+    'Environment steps (all envs together); the '
     'paper: 1e6. Training stops at the first PPO iteration boundary at or '
     'after it.', lower_bound=1)
 _SEED = flags.DEFINE_integer('seed', 0, 'Seed of PPO (torch, numpy) and of '
@@ -47,13 +50,16 @@ _N_ENVS = flags.DEFINE_integer(
 _LOGDIR = flags.DEFINE_string(
     'logdir', None, 'Output directory; default runs/<task>/seed_<seed>.')
 _EVAL_EVERY = flags.DEFINE_integer(
-    'eval_every', 10_000, 'Evaluate (and log a CSV row) every this many '
+    'eval_every', defaults.EVAL_EVERY,
+    'Evaluate (and log a CSV row) every this many '
     'steps; the paper: 1e4.', lower_bound=1)
 _EVAL_EPISODES = flags.DEFINE_integer(
-    'eval_episodes', 10, 'Deterministic evaluation episodes per evaluation '
+    'eval_episodes', defaults.EVAL_EPISODES,
+    'Deterministic evaluation episodes per evaluation '
     '(0: log training statistics only).', lower_bound=0)
 _CHECKPOINT_EVERY = flags.DEFINE_integer(
-    'checkpoint_every', 50_000, 'Write a checkpoint every this many steps '
+    'checkpoint_every', defaults.CHECKPOINT_EVERY,
+    'Write a checkpoint every this many steps '
     '(and at the end).', lower_bound=1)
 _KEEP_CHECKPOINTS = flags.DEFINE_integer(
     'keep_checkpoints', 2, 'Keep this many newest checkpoints (each is ~55 MB '
