@@ -73,11 +73,13 @@ import dm_env
 import mujoco
 import numpy as np
 
+from dexdlo_suite.tasks import observations
+
 _RK4 = int(mujoco.mjtIntegrator.mjINT_RK4)
 
 # The attribute that marks an observable whose callable returns a new
 # ndarray, or a view of one, that nobody writes into (see `_Updater.reset`).
-FRESH_ARRAY = 'fresh_array'
+FRESH_ARRAY = observations.FRESH_ARRAY
 
 _SUBSTEP_HOOKS = ('before_substep', 'after_substep')
 

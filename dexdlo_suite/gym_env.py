@@ -24,7 +24,7 @@ Layers, inside out:
 3. `DexDLOEnv` (here): what the policy sees (paper Sec. "DexDLO Framework"):
    - the observation dict flattened to one float32 vector O_t, observables
      in the order of the environment's observation spec, keeping only the
-     names in `tasks.base.OBSERVATION_NAMES` (so an ablation that removes
+     names in `tasks.observations.OBSERVATION_NAMES` (so an ablation that removes
      observables shrinks O_t without code changes here);
    - a 4-frame stack [O_t, O_{t-1}, O_{t-2}, O_{t-3}], newest first (paper:
      "A four-frame stack with {O_t, O_{t-1}, O_{t-2}, O_{t-3}}"); 4 x 393 =
@@ -46,7 +46,7 @@ import shimmy
 import dexdlo_suite
 from dexdlo_suite import randomization
 from dexdlo_suite import suite
-from dexdlo_suite.tasks import base as tasks_base
+from dexdlo_suite.tasks import observations
 
 FRAME_STACK = 4  # frames O_t .. O_{t-3} (paper Sec. "DexDLO Framework").
 
@@ -65,11 +65,11 @@ def gym_id(task_name):
 def policy_observation_names(observation_spec):
   """Observables the policy sees, in the spec's order."""
   names = tuple(k for k in observation_spec
-                if k in tasks_base.OBSERVATION_NAMES)
+                if k in observations.OBSERVATION_NAMES)
   if not names:
     raise ValueError(
         f'The observation spec has none of the policy observables '
-        f'{tasks_base.OBSERVATION_NAMES}; it has {tuple(observation_spec)}.')
+        f'{observations.OBSERVATION_NAMES}; it has {tuple(observation_spec)}.')
   return names
 
 

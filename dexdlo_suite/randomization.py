@@ -42,7 +42,7 @@ WEIGHT_START_MASS = 0.01
 WEIGHT_MASS_STEP = 0.01
 
 # --- Gaussian noise sigma at 100 % (paper Table "Std of Gaussian Noise"). ---
-# Keyed by the observable each applies to (tasks/base.py OBSERVATION_NAMES).
+# Keyed by the observable each applies to (tasks/observations.py OBSERVATION_NAMES).
 OBSERVATION_NOISE_SIGMA = {
     'hand_joint_positions': 0.02,  # rad
     'hand_joint_velocities': 0.02,  # rad/s

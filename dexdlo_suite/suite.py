@@ -19,14 +19,15 @@ from dm_control.utils import containers
 DOMAIN = 'dexdlo'
 
 # Each factory takes the task keyword arguments -- `config_overrides` (see
-# `base.configure`) and those of the task's constructor -- and returns a
+# `tasks.config.configure`) and those of the task's constructor -- and returns a
 # composer Task built on the task module's `default_config`.
 _REGISTRY = containers.TaggedTasks()
 
 
 def _configured(module, config_overrides, *config_args):
-  from dexdlo_suite.tasks import base
-  return base.configure(module.default_config(*config_args), config_overrides)
+  from dexdlo_suite.tasks import config
+  return config.configure(module.default_config(*config_args),
+                          config_overrides)
 
 
 @_REGISTRY.add('grab')

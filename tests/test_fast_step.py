@@ -179,9 +179,9 @@ def test_the_compiled_measurement_gives_numpys_episodes(task, ablations,
   compiled = _load(task, True, kwargs)
   monkeypatch.setattr(geometry, 'COMPILED', False)
   numpy_test = _load(task, True, kwargs)
-  assert isinstance(numpy_test.task._contact_states, geometry.ContactStates)
-  assert numpy_test.task._compiled_measure is None
-  assert compiled.task._compiled_measure is not None
-  assert compiled.task._contact_states is None
+  assert isinstance(numpy_test.task._measurement.contact_states, geometry.ContactStates)
+  assert numpy_test.task._measurement.compiled is None
+  assert compiled.task._measurement.compiled is not None
+  assert compiled.task._measurement.contact_states is None
   _assert_same(_run(compiled, 150, reset_every=50),
                _run(numpy_test, 150, reset_every=50))

@@ -13,12 +13,12 @@ from stable_baselines3.common import env_checker as sb3_env_checker
 
 from dexdlo_suite import gym_env
 from dexdlo_suite import suite
-from dexdlo_suite.tasks import base as tasks_base
+from dexdlo_suite.tasks import observations
 
 
 def _flat(observation):
   return np.concatenate([np.asarray(observation[n], np.float32).ravel()
-                         for n in tasks_base.OBSERVATION_NAMES])
+                         for n in observations.OBSERVATION_NAMES])
 
 
 def _deterministic_actions(seed, count):

@@ -5,6 +5,7 @@ import json
 import types
 
 from dm_control import composer
+from dm_control import mjcf
 import numpy as np
 import pytest
 
@@ -13,8 +14,9 @@ from dexdlo_suite import environment
 from dexdlo_suite import randomization as rnd
 from dexdlo_suite import rewards
 from dexdlo_suite import suite
-from dexdlo_suite.tasks import base
 from dexdlo_suite.tasks import grab
+from dexdlo_suite.tasks import observations
+from dexdlo_suite.tasks import placement
 
 FULL_OBSERVATION_SIZE = 393
 # Paper Table "DLO parameter randomization range" and "Hand-DLO Placement",
@@ -143,7 +145,7 @@ def test_noise_sigmas_are_the_papers():
       'hand_joint_positions': 0.02, 'hand_joint_velocities': 0.02,
       'dlo_keypoint_positions': 0.010, 'fingertip_positions': 0.003})
   assert rnd.ACTION_NOISE_SIGMA == 0.1
-  assert set(rnd.OBSERVATION_NOISE_SIGMA) <= set(base.OBSERVATION_NAMES)
+  assert set(rnd.OBSERVATION_NOISE_SIGMA) <= set(observations.OBSERVATION_NAMES)
 
 
 @pytest.mark.parametrize('kwargs, match', [
@@ -276,7 +278,7 @@ def test_new_length_keeps_the_placement_consistent():
                              length / dlo_module.NUM_KEYPOINTS, rtol=1e-9)
   placed = keypoints[task.config.placement_keypoint]
   np.testing.assert_allclose(placed, task.upper_palm_position()
-                             + [0, 0, base.DLO_START_HEIGHT], atol=1e-9)
+                             + [0, 0, placement.DLO_START_HEIGHT], atol=1e-9)
   # The upper palm moves with the drawn radius (one radius beyond the
   # knuckles); the hand did not move.
   knuckle = env.physics.bind(task.hand.surface_site('ff_proximal')).xpos
@@ -290,7 +292,7 @@ def test_placement_varies_within_its_range():
   for _ in range(4):
     env.reset()
     offsets.append(env.task.hand_base_offset)
-    hand_frame = base.mjcf_attachment_frame(env.task.hand)
+    hand_frame = mjcf.get_attachment_frame(env.task.hand.mjcf_model)
     np.testing.assert_allclose(env.physics.bind(hand_frame).xpos, offsets[-1])
     quats = env.physics.bind(env.task.dlo.joints).qpos.reshape(-1, 4)
     angles = 2 * np.arccos(np.clip(np.abs(quats[:, 0]), 0, 1))
@@ -345,8 +347,8 @@ def test_noise_reaches_what_the_policy_sees_only():
   for _ in range(25):
     state = task.step_state
     truth = {
-        'hand_joint_positions': physics.data.qpos[task._hand_qpos_ids],  # pylint: disable=protected-access
-        'hand_joint_velocities': physics.data.qvel[task._hand_dof_ids],  # pylint: disable=protected-access
+        'hand_joint_positions': physics.data.qpos[task._measurement.hand_qpos_ids],  # pylint: disable=protected-access
+        'hand_joint_velocities': physics.data.qvel[task._measurement.hand_dof_ids],  # pylint: disable=protected-access
         'dlo_keypoint_positions': state.keypoints.ravel(),
         'fingertip_positions': state.fingertips.ravel(),
     }
@@ -484,9 +486,9 @@ def test_observation_ablations_change_exactly_their_observables():
       full_step.observation['dlo_to_palm_distances'][index])
   # The reward still uses every keypoint (X = P_2 is not observed).
   assert 2 not in index and len(nine.task.step_state.keypoints) == 25
-  everything = _load(observation_ablations=base.OBSERVATION_ABLATIONS)
+  everything = _load(observation_ablations=observations.OBSERVATION_ABLATIONS)
   names = set(everything.observation_spec())
-  assert names == set(base.OBSERVATION_NAMES) - {
+  assert names == set(observations.OBSERVATION_NAMES) - {
       'palm_position', 'dlo_to_palm_vectors', 'dlo_to_palm_distances',
       'hand_joint_velocities'}
   assert _obs_size(everything) == (

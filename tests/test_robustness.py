@@ -6,11 +6,12 @@ import resource
 import subprocess
 import sys
 
+from dm_control import mjcf
 import numpy as np
 import pytest
 
 from dexdlo_suite import suite
-from dexdlo_suite.tasks import base
+from dexdlo_suite.tasks import actions
 
 TASKS = suite.TASK_NAMES
 
@@ -53,7 +54,7 @@ class TestPhysicsDivergence:
   def test_other_failures_say_why(self):
     env = _load('grab_right')
     env.reset()
-    joint = base.mjcf.get_frame_freejoint(env.task.dlo.mjcf_model)
+    joint = mjcf.get_frame_freejoint(env.task.dlo.mjcf_model)
     qpos = env.physics.bind(joint).qpos.copy()
     qpos[0] = 0.1  # Across the forearm: disabled.
     for _ in range(60):
@@ -76,7 +77,7 @@ class TestFuzz:
   def test_bad_action_is_refused_and_the_env_stays_usable(self, index):
     env = _load('pull')
     env.reset()
-    with pytest.raises(base.InvalidActionError, match='action'):
+    with pytest.raises(actions.InvalidActionError, match='action'):
       env.step(self.BAD_ACTIONS[index])
     for _ in range(3):
       assert _all_finite(env.step(np.zeros(20)))

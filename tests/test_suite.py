@@ -12,14 +12,17 @@ import numpy as np
 import poses
 import pytest
 
+from dexdlo_suite import geometry
 from dexdlo_suite import suite
 from dexdlo_suite.hands import base as hands_base
 from dexdlo_suite.hands import shadow_hand
 from dexdlo_suite.hands import shadow_hand_constants as hand_consts
-from dexdlo_suite.tasks import base
+from dexdlo_suite.tasks import actions
 from dexdlo_suite.tasks import bend
+from dexdlo_suite.tasks import config as config_module
 from dexdlo_suite.tasks import end_tip_control
 from dexdlo_suite.tasks import grab
+from dexdlo_suite.tasks import observations
 from dexdlo_suite.tasks import pull
 
 TASKS = suite.TASK_NAMES
@@ -70,7 +73,7 @@ class TestEveryTask:
 
   def test_observation_spec_is_the_papers_table(self, env):
     spec = env.observation_spec()
-    assert tuple(spec) == base.OBSERVATION_NAMES
+    assert tuple(spec) == observations.OBSERVATION_NAMES
     assert {k: int(np.prod(v.shape)) for k, v in spec.items()} == PAPER_SIZES
     assert sum(int(np.prod(v.shape)) for v in spec.values()) == 393
 
@@ -340,7 +343,7 @@ class TestEpisodeEnds:
 
   def test_time_limit_ends_with_discount_one(self):
     config = grab.default_config(grab.LEFT_KEYPOINT)
-    short = base.TaskConfig(**{**config.__dict__, 'episode_steps': 8})
+    short = config_module.TaskConfig(**{**config.__dict__, 'episode_steps': 8})
     env = composer.Environment(grab.Grab(short),
                                      strip_singleton_obs_buffer_dim=True)
     env.reset()
@@ -408,9 +411,9 @@ class TestActions:
     before = ctrl()
     env.step(spec.maximum)
     after = ctrl()
-    expected = np.minimum(spec.maximum, before + base.MAX_TARGET_CHANGE)
+    expected = np.minimum(spec.maximum, before + actions.MAX_TARGET_CHANGE)
     np.testing.assert_allclose(after, expected)
-    assert np.max(np.abs(after - before)) <= base.MAX_TARGET_CHANGE + 1e-12
+    assert np.max(np.abs(after - before)) <= actions.MAX_TARGET_CHANGE + 1e-12
 
   def test_out_of_range_targets_are_clipped_to_the_ranges(self):
     env = _load('grab_right')
@@ -434,7 +437,7 @@ class TestActions:
     env = _load('grab_right')
     env.reset()
     before = env.physics.data.ctrl.copy()
-    with pytest.raises(base.InvalidActionError, match=message):
+    with pytest.raises(actions.InvalidActionError, match=message):
       env.step(action)
     np.testing.assert_array_equal(env.physics.data.ctrl, before)
 
@@ -475,8 +478,8 @@ class TestContactStatesOnTheHand:
     thumb, index, *_ = self._hand_points(env)
     centre = (thumb[1] + index[1] + thumb[2] + index[2]) / 4
     strand = np.linspace(centre - [0, 0, 0.1], centre + [0, 0, 0.1], 25)
-    assert base.geometry.is_controlled(strand, thumb, index)
-    assert not base.geometry.is_controlled(strand + [0, 0, 0.2], thumb, index)
+    assert geometry.is_controlled(strand, thumb, index)
+    assert not geometry.is_controlled(strand + [0, 0, 0.2], thumb, index)
 
   def test_dlo_at_rest_in_the_hooked_fingers_is_neither_state(self):
     env = _load('grab_right')

@@ -15,6 +15,7 @@ before the drop rule can end the episode: gravity alone would succeed.
 """
 
 from dexdlo_suite.tasks import base
+from dexdlo_suite.tasks import config
 
 SUCCESS_DISTANCE = 0.05  # d, m (paper).
 FLOOR_HEIGHT = -0.6  # m (paper "Hand-DLO placement").
@@ -36,9 +37,9 @@ class Bend(base.DLOGoalTask):
 
 
 def default_config():
-  """Every number of the task (`base.TaskConfig`), as the paper states it
+  """Every number of the task (`config.TaskConfig`), as the paper states it
   or as this module derives it."""
-  return base.TaskConfig(
+  return config.TaskConfig(
       controlled_keypoint=CONTROLLED_KEYPOINT,
       success_distance=SUCCESS_DISTANCE,
       floor_height=FLOOR_HEIGHT,

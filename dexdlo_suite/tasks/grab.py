@@ -7,6 +7,7 @@ left) or X = P_22 (grab left).
 """
 
 from dexdlo_suite.tasks import base
+from dexdlo_suite.tasks import config
 
 SUCCESS_DISTANCE = 0.08  # d, m (paper "DLO Grabbing").
 FLOOR_HEIGHT = -0.12  # m (paper "Hand-DLO placement").
@@ -32,9 +33,9 @@ class Grab(base.DLOGoalTask):
 
 
 def default_config(controlled_keypoint):
-  """Every number of the task (`base.TaskConfig`), as the paper states it
+  """Every number of the task (`config.TaskConfig`), as the paper states it
   or as this module derives it."""
-  return base.TaskConfig(
+  return config.TaskConfig(
       controlled_keypoint=controlled_keypoint,
       success_distance=SUCCESS_DISTANCE,
       floor_height=FLOOR_HEIGHT,

@@ -16,7 +16,7 @@ import numpy as np
 
 from dexdlo_suite import props
 from dexdlo_suite import randomization
-from dexdlo_suite.tasks import base
+from dexdlo_suite.tasks import config
 from dexdlo_suite.tasks import grab
 
 SUCCESS_DISTANCE = 0.08  # d, m (paper "DLO Pulling").
@@ -106,9 +106,9 @@ class Pull(grab.Grab):
 
 
 def default_config():
-  """Every number of the task (`base.TaskConfig`), as the paper states it
+  """Every number of the task (`config.TaskConfig`), as the paper states it
   or as this module derives it."""
-  return base.TaskConfig(
+  return config.TaskConfig(
       controlled_keypoint=CONTROLLED_KEYPOINT,
       success_distance=SUCCESS_DISTANCE,
       floor_height=FLOOR_HEIGHT,

@@ -1,0 +1,52 @@
+"""What one task is: every number it uses (`TaskConfig`), and how a user
+replaces some of them (`configure`, `suite.load`'s
+`task_kwargs={'config_overrides': ...}`)."""
+
+import dataclasses
+from typing import Optional
+
+from dexdlo_suite import rewards
+
+EPISODE_STEPS = 1500  # control steps (paper Sec. "Experiment Setup").
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskConfig:
+  """What one task is (each field's source is in the task's module)."""
+  controlled_keypoint: int  # i of X = P_i.
+  success_distance: float  # d, m.
+  floor_height: float  # m, world z.
+  stiffness_type: str  # key of dlo.STIFFNESS.
+  placement_keypoint: int  # the keypoint placed 10 cm above the upper palm.
+  anchored_end: Optional[str] = None  # see dlo.ANCHORED_ENDS.
+  episode_steps: int = EPISODE_STEPS
+  # Whether a step counts towards success only in the controlled state
+  # (the hand holds the DLO between thumb and index finger).
+  success_needs_control: bool = False
+  reward_weights: rewards.RewardWeights = rewards.PAPER_WEIGHTS
+
+
+def configure(config, overrides=None):
+  """`config` with `overrides` (field name -> value) replaced; a
+  `reward_weights` override may be a dict of the weights it changes.
+
+  Raises:
+    ValueError: an override names no field of `TaskConfig` or of
+      `rewards.RewardWeights`.
+  """
+  overrides = dict(overrides or {})
+  _check_fields('config_overrides', overrides, TaskConfig)
+  weights = overrides.get('reward_weights')
+  if isinstance(weights, dict):
+    _check_fields('reward_weights', weights, rewards.RewardWeights)
+    overrides['reward_weights'] = dataclasses.replace(config.reward_weights,
+                                                      **weights)
+  return dataclasses.replace(config, **overrides)
+
+
+def _check_fields(argument, overrides, cls):
+  valid = [field.name for field in dataclasses.fields(cls)]
+  unknown = sorted(set(overrides) - set(valid))
+  if unknown:
+    raise ValueError(f'Unknown {argument} {unknown}; valid names are '
+                     f'{valid}.')

@@ -1,0 +1,252 @@
+"""What a control step measures: the true state the reward reads and the
+observation a robot would see (paper Sec. "DexDLO Framework" and Table "Std
+of Gaussian Noise").
+
+`Measurement` is bound to one compiled model (its site and joint indices);
+`Measurement.measure` turns the state of an MjData into a `StepState`.
+"""
+
+import dataclasses
+import math
+from typing import Dict
+
+import numpy as np
+
+from dexdlo_suite import geometry
+from dexdlo_suite import randomization
+
+
+@dataclasses.dataclass
+class StepState:
+  """What the last control step measured: the true state, which the reward
+  reads (`rewards.step_outcome`), and the observation values, as a robot
+  would see them, which the observables return."""
+  hand_qpos: np.ndarray
+  hand_qvel: np.ndarray
+  keypoints: np.ndarray
+  fingertips: np.ndarray
+  palm: np.ndarray
+  distance: float  # ||X - G||, m (bend: the height difference).
+  controlled: bool
+  disabled: bool
+  highest_keypoint: float  # z, m (the floor drop rule).
+  nearest_palm: float  # nearest keypoint to the palm, m (the palm rule).
+  # Observable name -> value; fresh arrays each step.
+  observation: Dict[str, np.ndarray] = dataclasses.field(
+      default_factory=dict)
+
+
+@dataclasses.dataclass(frozen=True)
+class DataViews:
+  """Arrays of one MjData that the task reads or writes every step."""
+  data: object
+  warnings: np.ndarray
+  ctrl: np.ndarray
+  site_xpos: np.ndarray
+  qpos: np.ndarray
+  qvel: np.ndarray
+
+
+def data_views(physics, views=None):
+  """`views` when it is `physics.data`'s, else new ones (a recompile or a
+  new MjData replaces the arrays)."""
+  data = physics.data
+  if views is None or views.data is not data:
+    views = DataViews(data=data, warnings=data.warning.number,
+                      ctrl=data.ctrl, site_xpos=data.site_xpos,
+                      qpos=data.qpos, qvel=data.qvel)
+  return views
+
+
+def euclidean_distance(keypoint, goal):
+  """||keypoint - goal|| (np.linalg.norm of a vector is sqrt(x.dot(x)): the
+  same number)."""
+  difference = keypoint - goal
+  return math.sqrt(difference.dot(difference))
+
+
+class Measurement:
+  """The per-step measurement of one compiled model.
+
+  Args:
+    physics: the compiled physics.
+    hand: the `hands.base.Hand`.
+    dlo: the `dlo.DLO`.
+    controlled_keypoint: i of X = P_i.
+    observed_keypoints: indices of the keypoints the observation shows.
+  """
+
+  def __init__(self, physics, hand, dlo, controlled_keypoint,
+               observed_keypoints):
+    bind = physics.bind
+    self.controlled_keypoint = controlled_keypoint
+    joint_ids = np.array(bind(hand.joints).element_id)
+    self.hand_qpos_ids = physics.model.jnt_qposadr[joint_ids]
+    self.hand_dof_ids = physics.model.jnt_dofadr[joint_ids]
+    keypoint_ids = np.array(bind(dlo.keypoint_sites).element_id)
+    fingertip_ids = np.array(bind(hand.fingertip_sites).element_id)
+    self.palm_id = int(bind(hand.palm_site).element_id)
+    thumb_ids = np.array(bind(hand.thumb_chain_sites).element_id)
+    self.index_ids = np.array(bind(hand.index_chain_sites).element_id)
+    wrist_id = int(bind(hand.wrist_site).element_id)
+    base_id = int(bind(hand.base_site).element_id)
+    # The (10, 3) surface points of geometry.contact_states, in its order.
+    surface_point_ids = np.concatenate(
+        [thumb_ids, self.index_ids, [wrist_id, base_id]])
+    # Every site `measure` reads, gathered in one operation per step:
+    # keypoints (n), fingertips (f), the palm, the surface points (10).
+    n, f = len(keypoint_ids), len(fingertip_ids)
+    self._site_ids = np.concatenate(
+        [keypoint_ids, fingertip_ids, [self.palm_id], surface_point_ids])
+    self._num_keypoints, self._num_fingertips = n, f
+    self.observes_every_keypoint = len(observed_keypoints) == n
+    self.observed_slice = (slice(None) if self.observes_every_keypoint
+                           else np.asarray(observed_keypoints))
+    contact_rows = (np.arange(n), np.arange(n + f + 1, n + f + 11))
+    # The compiled measurement (geometry.compiled_measure) and its fixed
+    # arguments, or else NumPy's contact-state test.
+    self.compiled = geometry.compiled_measure()
+    self.contact_states = (geometry.contact_state_test(*contact_rows)
+                           if self.compiled is None else None)
+    self._geometry = (self._geometry_numpy if self.compiled is None
+                      else self._geometry_compiled)
+    self._compiled_arguments = (
+        np.asarray(self._site_ids, np.int64), np.array([n, f], np.int64),
+        np.asarray(observed_keypoints, np.int64),
+        np.concatenate(contact_rows).astype(np.int64),
+        geometry.DISABLED_SURFACE_HEIGHT)
+    k = len(observed_keypoints)
+    self._compiled_out_size = 4 * k + k * f
+
+  def measure(self, views, goal, goal_distance, noise_fraction,
+              random_state=None):
+    """The `StepState` of now, every observable's value included (fresh
+    arrays each step, which the observables return and composer copies).
+
+    The state (reward, success, failure) is the true one. The observation
+    is what a robot would see: when `noise_fraction` > 0 and a
+    `random_state` is given, the raw measurements of the paper's noise table
+    get their Gaussian noise (`noisy_measurements`), and every observation
+    derived from keypoints and fingertips is computed from those noisy
+    values (`observations`).
+
+    Args:
+      views: the `DataViews` of the physics' MjData.
+      goal: G (world frame, m).
+      goal_distance: the task's distance of X to G, (X, G) -> m.
+      noise_fraction: the share of the table's noise sigma.
+      random_state: where the noise is drawn from.
+    """
+    n, f = self._num_keypoints, self._num_fingertips
+    (sites, controlled, disabled, palm_vectors, palm_distances,
+     fingertip_distances, highest_keypoint,
+     nearest_palm) = self._geometry(views.site_xpos)
+    keypoints = sites[:n]
+    state = StepState(
+        hand_qpos=views.qpos.take(self.hand_qpos_ids),
+        hand_qvel=views.qvel.take(self.hand_dof_ids),
+        keypoints=keypoints,
+        fingertips=sites[n:n + f],
+        palm=sites[n + f],
+        distance=goal_distance(keypoints[self.controlled_keypoint], goal),
+        controlled=controlled,
+        disabled=disabled,
+        highest_keypoint=highest_keypoint,
+        nearest_palm=nearest_palm)
+    noisy = noisy_measurements(state, noise_fraction, random_state)
+    if noisy is None:  # The derived values `_geometry` computed.
+      measured = (state.hand_qpos, state.hand_qvel, keypoints,
+                  state.fingertips)
+      derived = (palm_vectors, palm_distances, fingertip_distances)
+    else:
+      measured = noisy
+      derived = geometry.hand_keypoint_observations(
+          noisy[2][self.observed_slice], noisy[3], state.palm)
+    state.observation = self.observations(state.palm, goal, goal_distance,
+                                          *measured, *derived)
+    return state
+
+  def observations(self, palm, goal, goal_distance, hand_qpos, hand_qvel,
+                   keypoints, fingertips, palm_vectors, palm_distances,
+                   fingertip_distances):
+    """The observation values from measured joint positions and
+    velocities, keypoints (n, 3) and fingertips (5, 3), and the DLO-to-hand
+    observations derived from them (`geometry.hand_keypoint_observations`
+    of the observed keypoints); X's distance and vector to G are computed
+    from `keypoints` too. The palm and G are exact (the paper gives them no
+    noise)."""
+    measured_x = keypoints[self.controlled_keypoint]
+    return {
+        'hand_joint_positions': hand_qpos,
+        'hand_joint_velocities': hand_qvel,
+        'dlo_keypoint_positions': keypoints[self.observed_slice].ravel(),
+        'fingertip_positions': fingertips.ravel(),
+        'palm_position': palm,
+        'dlo_to_palm_vectors': palm_vectors,
+        'dlo_to_palm_distances': palm_distances,
+        'dlo_to_fingertip_distances': fingertip_distances,
+        'keypoint_to_goal_distance': np.array(
+            [goal_distance(measured_x, goal)]),
+        'keypoint_to_goal_vector': goal - measured_x,
+    }
+
+  def _geometry_compiled(self, site_xpos):
+    """`_geometry_numpy`'s results, the same numbers, in one call to the
+    compiled code (`geometry.compiled_measure`; tests/test_fast_step.py
+    compares whole episodes)."""
+    ids, layout, observed_rows, rows, height = self._compiled_arguments
+    sites = np.empty((len(ids), 3))
+    out = np.empty(self._compiled_out_size)
+    (controlled, disabled, highest_keypoint,
+     nearest_palm) = self.compiled(
+         site_xpos, ids, sites, layout, observed_rows, rows, height, out)
+    k = len(observed_rows)
+    return (sites, controlled, disabled, out[:3 * k], out[3 * k:4 * k],
+            out[4 * k:], highest_keypoint, nearest_palm)
+
+  def _geometry_numpy(self, site_xpos):
+    """Gathers every measured site (one gather) and returns them with the
+    contact states, the palm-to-keypoint vectors and distances and the
+    fingertip-keypoint distances (keypoint-major) of the observed
+    keypoints, and the two numbers of the drop rules (the highest keypoint's
+    z and the nearest keypoint's distance to the palm).
+
+    The arithmetic is elementwise, or reduces the same axes of arrays of the
+    same layout, as in the plain formulas, so the values are the same, bit
+    for bit."""
+    n, f = self._num_keypoints, self._num_fingertips
+    # `take` gathers what fancy indexing does, with less dispatch.
+    sites = site_xpos.take(self._site_ids, axis=0)
+    controlled, disabled = self.contact_states(sites)
+    keypoints = sites[:n]
+    palm = sites[n + f]
+    palm_vectors, palm_distances, fingertip_distances = (
+        geometry.hand_keypoint_observations(
+            keypoints[self.observed_slice], sites[n:n + f], palm))
+    # np.maximum.reduce is what ndarray.max calls (and so on), without the
+    # Python wrapper.
+    highest_keypoint = np.maximum.reduce(keypoints[:, 2])
+    if self.observes_every_keypoint:
+      nearest_palm = np.minimum.reduce(palm_distances)
+    else:
+      to_palm = keypoints - palm
+      nearest_palm = np.minimum.reduce(np.sqrt(
+          np.add.reduce(to_palm * to_palm, axis=-1)))
+    return (sites, controlled, disabled, palm_vectors, palm_distances,
+            fingertip_distances, highest_keypoint, nearest_palm)
+
+
+def noisy_measurements(state, noise_fraction, random_state):
+  """(joint positions, joint velocities, keypoints, fingertips) of `state`
+  with the episode's Gaussian noise (paper Table "Std of Gaussian Noise",
+  scaled by `noise_fraction`), drawn in that order from `random_state`;
+  None when the episode has no noise (nothing is drawn then)."""
+  if noise_fraction == 0.0 or random_state is None:
+    return None
+  sigma = randomization.OBSERVATION_NOISE_SIGMA
+  noisy = lambda value, name: value + random_state.normal(
+      0.0, sigma[name] * noise_fraction, size=value.shape)
+  return (noisy(state.hand_qpos, 'hand_joint_positions'),
+          noisy(state.hand_qvel, 'hand_joint_velocities'),
+          noisy(state.keypoints, 'dlo_keypoint_positions'),
+          noisy(state.fingertips, 'fingertip_positions'))
