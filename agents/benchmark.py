@@ -466,9 +466,7 @@ def measure_machine(task_name, seed, seconds=4.0, rounds=3, repeats=2000):
     that only repeat the step, one per core, over the mean of each alone:
     the ceiling for 2 workers before any pipe or lockstep wait.
   """
-  # pylint: disable=g-import-not-at-top
-  from . import common
-  # pylint: enable=g-import-not-at-top
+  from . import vec_envs  # pylint: disable=g-import-not-at-top
   env = ConstantWorkEnv(task_name, seed)
   action = np.zeros(env.action_space.shape, np.float32)
   times = np.empty(repeats)
@@ -483,7 +481,7 @@ def measure_machine(task_name, seed, seconds=4.0, rounds=3, repeats=2000):
             'repeat_step_cv': float(times.std() / times.mean()),
             'repeat_step_lag1': float(np.dot(centred[:-1], centred[1:])
                                       / np.dot(centred, centred))}
-  cpus = common.worker_cpus(2)
+  cpus = vec_envs.worker_cpus(2)
   ratios = []
   for _ in range(rounds):
     alone = [_compute_rates(task_name, seed, [cpu], seconds)[0]
@@ -545,9 +543,9 @@ def measure_vec(task_name, seed, sizes, steps, rounds, reference=False,
   """
   # pylint: disable=g-import-not-at-top
   from stable_baselines3.common import vec_env
-  from . import common
+  from . import vec_envs
   # pylint: enable=g-import-not-at-top
-  cls = (common.pinned_subproc_vec_env() if pin_workers
+  cls = (vec_envs.pinned_subproc_vec_env() if pin_workers
          else vec_env.SubprocVecEnv)
   factories = {'vec': lambda i: functools.partial(make_gym_env, task_name,
                                                   seed + i)}

@@ -19,14 +19,18 @@ def aligned(logdirs, column, every_step=False):
   """(steps, values[run, step]) on the steps every run logged, or with
   `every_step` on the steps any run logged (NaN where a run has none: a
   run that stopped early leaves the others' later steps in place)."""
-  import numpy as np  # pylint: disable=g-import-not-at-top
-  from . import common  # pylint: disable=g-import-not-at-top
+  # pylint: disable=g-import-not-at-top
+  import numpy as np
+  from . import common
+  from . import metrics
+  # pylint: enable=g-import-not-at-top
   runs = []
   for logdir in logdirs:
-    path = os.path.join(logdir, common.METRICS_CSV)
+    path = os.path.join(logdir, metrics.METRICS_CSV)
     if not os.path.exists(path):
       raise common.UsageError(f'{path} does not exist.')
-    runs.append({row['step']: row[column] for row in common.read_metrics(path)})
+    runs.append({row['step']: row[column]
+                 for row in metrics.read_metrics(path)})
   combine = set.union if every_step else set.intersection
   steps = sorted(combine(*(set(r) for r in runs)))
   nan = float('nan')

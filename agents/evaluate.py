@@ -64,17 +64,18 @@ def _evaluate(config, curriculum_state, predict, episodes, seed,
   summary dict (JSON-ready) and the task kwargs used. `progress_bar`:
   count the episodes on a bar (`progress.bar`)."""
   # pylint: disable=g-import-not-at-top
-  from . import common
+  from . import episodes as episodes_lib
   from . import progress
   # pylint: enable=g-import-not-at-top
-  env, task_kwargs, used_successes, limit = common.policy_env(
+  env, task_kwargs, used_successes, limit = episodes_lib.policy_env(
       config, curriculum_state, initial_successes, max_episode_steps)
   with progress.bar(f'{config["task"]} episodes', total=episodes,
                     enabled=progress_bar) as bar:
-    results = common.run_episodes(env, predict, episodes, seed=seed,
-                                  on_episode=lambda result: bar.advance())
+    results = episodes_lib.run_episodes(
+        env, predict, episodes, seed=seed,
+        on_episode=lambda result: bar.advance())
   env.close()
-  summary = common.summarize_episodes(results)
+  summary = episodes_lib.summarize_episodes(results)
   summary.update(task=config['task'], seed=seed,
                  initial_successes=used_successes, task_kwargs=task_kwargs,
                  max_episode_steps=limit, per_episode=results)
@@ -84,8 +85,8 @@ def _evaluate(config, curriculum_state, predict, episodes, seed,
 def evaluate_checkpoint(path, episodes, seed, initial_successes=None,
                         max_episode_steps=None, progress_bar=False):
   """Runs one checkpoint; returns its summary dict (JSON-ready)."""
-  from . import common  # pylint: disable=g-import-not-at-top
-  policy = common.load_checkpoint_policy(path)
+  from . import episodes as episodes_lib  # pylint: disable=g-import-not-at-top
+  policy = episodes_lib.load_checkpoint_policy(path)
   summary, task_kwargs = _evaluate(
       policy.config, policy.curriculum_state, policy.predict, episodes, seed,
       initial_successes, max_episode_steps, progress_bar)
@@ -98,8 +99,8 @@ def evaluate_pretrained(name, episodes, seed, initial_successes=None,
   """Runs a shipped policy (`pretrained:<task>`); as `evaluate_checkpoint`.
   Without `initial_successes` it runs at the curriculum level its run
   reached."""
-  from . import common  # pylint: disable=g-import-not-at-top
-  policy = common.load_pretrained_policy(name)
+  from . import episodes as episodes_lib  # pylint: disable=g-import-not-at-top
+  policy = episodes_lib.load_pretrained_policy(name)
   summary, task_kwargs = _evaluate(
       policy.config, policy.curriculum_state, policy.predict, episodes, seed,
       initial_successes, max_episode_steps, progress_bar)
@@ -163,6 +164,7 @@ def main(argv):
       raise rendering.RenderBackendError(
           f'--video needs offscreen rendering: {error}') from error
   # pylint: disable=g-import-not-at-top
+  from . import checkpoints
   from . import common
   from . import pretrained
   # pylint: enable=g-import-not-at-top
@@ -174,8 +176,8 @@ def main(argv):
                            '--output')
   runs = []
   for path in _CHECKPOINT.value or ():
-    path = common.resolve_checkpoint(path)
-    common.load_training_state(path)
+    path = checkpoints.resolve_checkpoint(path)
+    checkpoints.load_training_state(path)
     runs.append((evaluate_checkpoint, path))
   for name in _POLICY.value or ():
     if not name.startswith(pretrained.PREFIX):

@@ -292,9 +292,9 @@ def write_trial_record(trial, config, sweep_command):
 
 def trial_metrics(logdir):
   """The rows of a trial's metrics.csv ([] before its first)."""
-  from . import common  # pylint: disable=g-import-not-at-top
-  path = os.path.join(logdir, common.METRICS_CSV)
-  return common.read_metrics(path) if os.path.exists(path) else []
+  from . import metrics  # pylint: disable=g-import-not-at-top
+  path = os.path.join(logdir, metrics.METRICS_CSV)
+  return metrics.read_metrics(path) if os.path.exists(path) else []
 
 
 def trial_error(logdir):
@@ -359,9 +359,9 @@ def write_summary(trials, root, total_steps, errors):
   -> its error for the failed ones. Returns (path, rows)."""
   rows = [summary_row(t, root, total_steps, errors.get(t.name))
           for t in trials]
-  from . import common  # pylint: disable=g-import-not-at-top
+  from . import metrics  # pylint: disable=g-import-not-at-top
   path = os.path.join(root, SUMMARY_CSV)
-  common.write_csv(path, SUMMARY_COLUMNS, rows)
+  metrics.write_csv(path, SUMMARY_COLUMNS, rows)
   return path, rows
 
 

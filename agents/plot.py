@@ -28,10 +28,11 @@ def main(argv):
     raise app.UsageError(f'Unexpected arguments {argv[1:]}.')
   from . import common  # pylint: disable=g-import-not-at-top
   from . import curves  # pylint: disable=g-import-not-at-top
+  from . import metrics  # pylint: disable=g-import-not-at-top
   if _OUTPUT.value:
     common.make_output_dir(os.path.dirname(os.path.abspath(_OUTPUT.value)),
                            '--output')
-  output = _OUTPUT.value or os.path.join(_LOGDIRS.value[0], common.CURVES_PNG)
+  output = _OUTPUT.value or os.path.join(_LOGDIRS.value[0], metrics.CURVES_PNG)
   print(curves.plot_runs(_LOGDIRS.value, output, _TITLE.value))
 
 

@@ -94,11 +94,14 @@ def export(checkpoint, directory, eval_json=None, source=None):
   or a log directory); returns the task. `eval_json`: an `agents.evaluate`
   output whose first result's success rate is recorded; `source`: free text
   (the command and commit the run came from)."""
-  from . import common  # pylint: disable=g-import-not-at-top
-  path = common.resolve_checkpoint(checkpoint)
-  state = common.load_training_state(path)
+  # pylint: disable=g-import-not-at-top
+  from . import checkpoints
+  from . import common
+  # pylint: enable=g-import-not-at-top
+  path = checkpoints.resolve_checkpoint(checkpoint)
+  state = checkpoints.load_training_state(path)
   config = state['config']
-  model = common.load_ppo(path, device='cpu')
+  model = checkpoints.load_ppo(path, device='cpu')
   parameters = model.policy.state_dict()
   weights = {f'{name}.{kind}': parameters[f'{name}.{kind}'].numpy().astype(
       np.float16) for name in _LAYERS for kind in ('weight', 'bias')}

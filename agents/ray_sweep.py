@@ -40,6 +40,7 @@ os.environ.setdefault('TUNE_PRINT_ALL_TRIAL_ERRORS', '0')
 import ray
 from ray import tune
 
+from . import checkpoints
 from . import common
 from . import experiments
 from . import progress
@@ -74,7 +75,7 @@ def run_trial(tune_config):
     if os.path.exists(error_path):
       os.remove(error_path)
     try:
-      step = common.finished_step(config)
+      step = checkpoints.finished_step(config)
       if step is not None:
         print(f'{logdir} is already at step {step} >= --total_steps='
               f'{config["total_steps"]}; nothing to train.', flush=True)
@@ -207,9 +208,9 @@ class Reporter:
 
   def started(self, name):
     self._trial_start[name] = time.monotonic()
-    checkpoints = common.list_checkpoints(
+    found = checkpoints.list_checkpoints(
         self._trials[name].logdir(self._root))
-    self._line(name, f'resumed from step {checkpoints[-1][0]}' if checkpoints
+    self._line(name, f'resumed from step {found[-1][0]}' if found
                else 'started')
 
   def evaluated(self, name, result):

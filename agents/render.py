@@ -116,9 +116,12 @@ def make_policy(name, env, seed):
   if name.startswith(pretrained.PREFIX):
     from dexdlo_suite import gym_env  # pylint: disable=g-import-not-at-top
     return gym_env.DmEnvPolicy(env, pretrained.load(name))
-  from . import common  # pylint: disable=g-import-not-at-top
+  # pylint: disable=g-import-not-at-top
+  from . import common
+  from . import episodes
+  # pylint: enable=g-import-not-at-top
   try:
-    return common.policy_from_checkpoint(name, env)
+    return episodes.policy_from_checkpoint(name, env)
   except common.UsageError as error:
     raise app.UsageError(f'--policy={name!r}: {error}') from error
 

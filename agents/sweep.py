@@ -177,6 +177,7 @@ def main(argv):
   # pylint: disable=g-import-not-at-top
   from . import common
   from . import experiments
+  from . import metrics
   # pylint: enable=g-import-not-at-top
   experiment = experiments.get(_EXPERIMENT.value)
   tasks, conditions = experiments.narrow(experiment, _TASKS.value,
@@ -199,7 +200,7 @@ def main(argv):
   print(f'{experiment.name} ({experiment.paper}): {len(trials)} '
         f'trial{"s" if len(trials) > 1 else ""} in {root}', flush=True)
   errors = ray_sweep.run(
-      experiment, trials, settings, root, common.command_line(),
+      experiment, trials, settings, root, metrics.command_line(),
       max_concurrent=_MAX_CONCURRENT.value, address=address,
       progress_bar=_PROGRESS_BAR.value)
   summary, rows = experiments.write_summary(trials, root,

@@ -17,7 +17,7 @@ at or after each multiple of `--eval_every` / `--checkpoint_every`, so the
 logged steps are 0, 10240, 20480, ... with the defaults.
 
 Writes to --logdir: `metrics.csv` (one row per evaluation, columns in
-agents/common.py), `tensorboard/` (the same scalars plus SB3's `train/*`
+agents/metrics.py), `tensorboard/` (the same scalars plus SB3's `train/*`
 losses), `checkpoints/ckpt_<step>.zip` (atomic; `--resume` continues from the
 newest), `config.json` and `curves.png`.
 """
@@ -147,37 +147,43 @@ class Trainer:
     from stable_baselines3.common import logger as sb3_logger
     import torch
     from torch.utils import tensorboard
+    from . import checkpoints
     from . import common
+    from . import episodes
+    from . import metrics
     from . import ppo
+    from . import vec_envs
     # pylint: enable=g-import-not-at-top
     self._np, self._torch, self._common, self._ppo = np, torch, common, ppo
+    self._checkpoints, self._episodes = checkpoints, episodes
+    self._metrics = metrics
     torch.set_num_threads(
         ppo.rollout_threads(config['torch_threads'], config['n_envs']))
     self.config = config
     self.logdir = config['logdir']
     common.make_output_dir(self.logdir, '--logdir')
-    common.remove_temporary_checkpoints(self.logdir)
-    self.metrics_path = os.path.join(self.logdir, common.METRICS_CSV)
+    checkpoints.remove_temporary_checkpoints(self.logdir)
+    self.metrics_path = os.path.join(self.logdir, metrics.METRICS_CSV)
 
-    factory = common.env_factory(config['task'], config['task_kwargs'],
-                                 config['max_episode_steps'])
-    self.env = common.make_vec_env(
+    factory = vec_envs.env_factory(config['task'], config['task_kwargs'],
+                                   config['max_episode_steps'])
+    self.env = vec_envs.make_vec_env(
         factory, config['n_envs'], config['seed'],
         pin_workers=config.get('pin_workers', True))
     self.eval_env = factory()
     self.eval_seed = config['seed'] + EVAL_SEED_OFFSET
     self.eval_env_seeded = False
 
-    checkpoints = common.list_checkpoints(self.logdir)
+    found = checkpoints.list_checkpoints(self.logdir)
     self.state = None
     purge_step = None
-    if checkpoints and not config['resume']:
+    if found and not config['resume']:
       raise common.UsageError(
           f'{self.logdir!r} already has checkpoints (newest: '
-          f'{checkpoints[-1][1]}); pass --resume to continue it or choose '
+          f'{found[-1][1]}); pass --resume to continue it or choose '
           f'another --logdir.')
-    if checkpoints:
-      self._resume(checkpoints[-1][1])
+    if found:
+      self._resume(found[-1][1])
     else:
       if config['resume']:
         print(f'No checkpoint in {self.logdir}; starting a new run.')
@@ -192,11 +198,11 @@ class Trainer:
     if self.state is not None:
       # TensorBoard drops events at or after this step from the killed run.
       purge_step = self.state['step'] + 1
-    with open(os.path.join(self.logdir, common.CONFIG_JSON), 'w') as file:
+    with open(os.path.join(self.logdir, metrics.CONFIG_JSON), 'w') as file:
       json.dump({k: v for k, v in config.items()}, file, indent=2,
                 sort_keys=True)
-    common.record_invocation(self.logdir, 0 if self.state is None
-                             else self.state['step'], command=command)
+    metrics.record_invocation(self.logdir, 0 if self.state is None
+                              else self.state['step'], command=command)
     self.model.set_logger(sb3_logger.Logger(folder=None, output_formats=[]))
     self.writer = tensorboard.SummaryWriter(
         os.path.join(self.logdir, 'tensorboard'), purge_step=purge_step)
@@ -204,17 +210,17 @@ class Trainer:
   # --- Resume. ---
 
   def _resume(self, path):
-    common = self._common
-    state = common.load_training_state(path)
+    common, checkpoints = self._common, self._checkpoints
+    state = checkpoints.load_training_state(path)
     saved = state['config']
     different = [f'{k}: checkpoint {saved.get(k)!r}, flags '
-                 f'{self.config[k]!r}' for k in common.RESUME_KEYS
+                 f'{self.config[k]!r}' for k in checkpoints.RESUME_KEYS
                  if saved.get(k) != self.config[k]]
     if different:
       raise common.UsageError(
           f'--resume: the flags differ from the checkpoint {path}: '
           + '; '.join(different) + '.')
-    self.model = common.load_ppo(
+    self.model = checkpoints.load_ppo(
         path, env=self.env, device=self.config['device'])
     if self.model.num_timesteps != state['step']:
       raise common.UsageError(
@@ -225,7 +231,7 @@ class Trainer:
     self.last_row_step = state['last_row_step']
     self.last_checkpoint_step = state['step']
     self.wall_seconds = state['wall_seconds']
-    common.truncate_metrics(self.metrics_path, state['step'])
+    self._metrics.truncate_metrics(self.metrics_path, state['step'])
     print(f'Resuming {self.logdir} from step {state["step"]} ({path}).')
 
   def _rng_state(self):
@@ -265,17 +271,17 @@ class Trainer:
     self.eval_env.set_curriculum_state(
         self.env.env_method('get_curriculum_state', indices=[0])[0])
     predict = lambda o: self.model.predict(o, deterministic=True)[0]
-    results = self._common.run_episodes(
+    results = self._episodes.run_episodes(
         self.eval_env, predict, self.config['eval_episodes'],
         seed=None if self.eval_env_seeded else self.eval_seed)
     self.eval_env_seeded = True
-    return self._common.summarize_episodes(results)
+    return self._episodes.summarize_episodes(results)
 
   def log_row(self, step, episodes, timing):
     np = self._np
     start = time.time()
     summary = (self.evaluate() if self.config['eval_episodes'] > 0
-               else self._common.summarize_episodes([]))
+               else self._episodes.summarize_episodes([]))
     timing['eval'] += time.time() - start
     counts = [c for c in self.env.env_method('get_curriculum_success_count')
               if c is not None]
@@ -301,7 +307,7 @@ class Trainer:
         update_seconds=timing['update'],
         eval_seconds=timing['eval'],
         wall_seconds=self.wall_seconds)
-    self._common.append_metrics(self.metrics_path, row)
+    self._metrics.append_metrics(self.metrics_path, row)
     for key, value in row.items():
       if key != 'step' and np.isfinite(value):
         self.writer.add_scalar(f'dexdlo/{key}', value, step)
@@ -314,10 +320,10 @@ class Trainer:
     return row
 
   def checkpoint(self, step):
-    state = dict(format=self._common.CHECKPOINT_FORMAT, step=step,
+    state = dict(format=self._checkpoints.CHECKPOINT_FORMAT, step=step,
                  config=self.config, last_row_step=self.last_row_step,
                  wall_seconds=self.wall_seconds, rng=self._rng_state())
-    path = self._common.save_checkpoint(
+    path = self._checkpoints.save_checkpoint(
         self.model, state, self.logdir, step,
         keep=self.config['keep_checkpoints'])
     self.last_checkpoint_step = step
@@ -337,7 +343,7 @@ class Trainer:
     self.eval_env.close()
     if self.config['plot']:
       from . import curves  # pylint: disable=g-import-not-at-top
-      output = os.path.join(self.logdir, self._common.CURVES_PNG)
+      output = os.path.join(self.logdir, self._metrics.CURVES_PNG)
       curves.plot_runs([self.logdir], output,
                        title=f'{self.config["task"]} (seed {self.config["seed"]})')
       print(f'Curves: {output}')
@@ -445,7 +451,10 @@ def main(argv):
   if len(argv) > 1:
     raise app.UsageError(f'Unexpected arguments {argv[1:]}; every option is '
                          'a --flag (see --help).')
-  from . import common  # pylint: disable=g-import-not-at-top
+  # pylint: disable=g-import-not-at-top
+  from . import checkpoints
+  from . import common
+  # pylint: enable=g-import-not-at-top
   config = _config_from_flags()
   if (config['ppo_kwargs'].get('batch_size', 64)
       > config['ppo_kwargs'].get('n_steps', 2048) * config['n_envs']):
@@ -456,7 +465,7 @@ def main(argv):
   try:
     trainer.train()
   except KeyboardInterrupt:
-    found = common.list_checkpoints(config['logdir'])
+    found = checkpoints.list_checkpoints(config['logdir'])
     sys.exit(f'Interrupted. Newest checkpoint: '
              f'{found[-1][1] if found else "none"}; continue with the same '
              f'flags and --resume.')

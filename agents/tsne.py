@@ -6,9 +6,10 @@ projected with t-SNE.
 
 Each policy (a checkpoint zip, a training log directory or
 `pretrained:<task>`, loaded as agents.evaluate loads it,
-`common.load_policy`) runs --episodes deterministic episodes on its task as
-agents.evaluate runs them: its training task kwargs, the curriculum level
-its run reached, its episode limit, the first reset seeded with --seed.
+`agents.episodes.load_policy`) runs --episodes deterministic episodes on
+its task as agents.evaluate runs them: its training task kwargs, the
+curriculum level its run reached, its episode limit, the first reset seeded
+with --seed.
 At every control step, before the policy acts, the hand's true joint
 positions (24, rad) and velocities (24, rad/s) are recorded (what the
 policy observes has the curriculum's noise, if any). Each policy
@@ -58,11 +59,12 @@ CSV_COLUMNS = ('policy', 'task', 'episode', 'step', 'position_x',
 
 def rollouts(policy, episodes, seed):
   """The hand's joint positions and velocities at every control step of
-  `episodes` deterministic episodes of `policy` (a `common.Policy`).
+  `episodes` deterministic episodes of `policy` (an
+  `agents.episodes.Policy`).
   Returns (positions[n, 24], velocities[n, 24], episode[n], step[n])."""
   import numpy as np  # pylint: disable=g-import-not-at-top
-  from . import common  # pylint: disable=g-import-not-at-top
-  env, *_ = common.policy_env(policy.config, policy.curriculum_state)
+  from . import episodes as episodes_lib  # pylint: disable=g-import-not-at-top
+  env, *_ = episodes_lib.policy_env(policy.config, policy.curriculum_state)
   joints = env.task.hand.joints
   positions, velocities, episode_index, step_index = [], [], [], []
   state = dict(episode=-1, step=0)
@@ -82,8 +84,8 @@ def rollouts(policy, episodes, seed):
     state['step'] = 0
 
   next_episode()
-  common.run_episodes(env, recording_predict, episodes, seed=seed,
-                      on_episode=next_episode)
+  episodes_lib.run_episodes(env, recording_predict, episodes, seed=seed,
+                            on_episode=next_episode)
   env.close()
   return (np.array(positions), np.array(velocities), np.array(episode_index),
           np.array(step_index))
@@ -177,13 +179,14 @@ def project(policies, episodes, perplexity, seed, max_points, output):
 def _load(name):
   # pylint: disable=g-import-not-at-top
   from . import common
+  from . import episodes
   from . import pretrained
   # pylint: enable=g-import-not-at-top
   if not name.startswith(pretrained.PREFIX) and not os.path.exists(name):
     raise common.UsageError(
         f'--policies: {name!r} is neither a checkpoint, a training log '
         f'directory nor {pretrained.PREFIX}<task>.')
-  return common.load_policy(name)
+  return episodes.load_policy(name)
 
 
 def main(argv):

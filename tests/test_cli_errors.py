@@ -12,7 +12,7 @@ import zipfile
 
 import pytest
 
-from agents import common
+from agents import checkpoints
 from dexdlo_suite import rendering
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -60,14 +60,14 @@ def fixture_paths(tmp_path_factory):
   a_file = root / 'a_file'
   a_file.write_text('not a directory\n')
   text_run = root / 'text_run'
-  os.makedirs(common.checkpoint_dir(str(text_run)))
-  with open(common.checkpoint_path(str(text_run), 100), 'w') as file:
+  os.makedirs(checkpoints.checkpoint_dir(str(text_run)))
+  with open(checkpoints.checkpoint_path(str(text_run), 100), 'w') as file:
     file.write('not a zip\n')
   garbage_run = root / 'garbage_run'
-  os.makedirs(common.checkpoint_dir(str(garbage_run)))
-  garbage_zip = common.checkpoint_path(str(garbage_run), 100)
+  os.makedirs(checkpoints.checkpoint_dir(str(garbage_run)))
+  garbage_zip = checkpoints.checkpoint_path(str(garbage_run), 100)
   with zipfile.ZipFile(garbage_zip, 'w') as archive:
-    archive.writestr(common.TRAINING_STATE_ENTRY, b'garbage bytes')
+    archive.writestr(checkpoints.TRAINING_STATE_ENTRY, b'garbage bytes')
     archive.writestr('data', 'not json')
   return dict(root=str(root), file=str(a_file), text_run=str(text_run),
               garbage_run=str(garbage_run), garbage_zip=garbage_zip,

@@ -21,7 +21,8 @@ import time
 
 import pytest
 
-from agents import common
+from agents import checkpoints
+from agents import metrics
 from agents import experiments
 from dexdlo_suite import suite
 
@@ -69,7 +70,7 @@ def _read(path):
 
 
 def _invocations(logdir):
-  with open(os.path.join(logdir, common.INVOCATIONS_JSONL)) as file:
+  with open(os.path.join(logdir, metrics.INVOCATIONS_JSONL)) as file:
     return [json.loads(line) for line in file]
 
 
@@ -77,7 +78,7 @@ def _invocations(logdir):
 def fixture_sweep(tmp_path_factory):
   root = str(tmp_path_factory.mktemp('sweep') / 'main')
   # Seed 2's folder holds a corrupt checkpoint: that trial fails.
-  corrupt = common.checkpoint_path(_trial(root, 2), ROLLOUT)
+  corrupt = checkpoints.checkpoint_path(_trial(root, 2), ROLLOUT)
   os.makedirs(os.path.dirname(corrupt))
   with open(corrupt, 'w') as file:
     file.write('not a checkpoint\n')
@@ -88,18 +89,18 @@ def fixture_sweep(tmp_path_factory):
   second_trial = _trial(root, 1)
   deadline = time.time() + 400
   try:
-    while not common.list_checkpoints(second_trial):
+    while not checkpoints.list_checkpoints(second_trial):
       assert first.poll() is None, 'the sweep ended before the kill'
       assert time.time() < deadline, 'no checkpoint of seed 1 within 400 s'
       time.sleep(0.05)
   finally:
     os.killpg(first.pid, signal.SIGKILL)  # The driver and Ray's processes.
     first_output = first.communicate()[0]
-  killed_at = common.list_checkpoints(second_trial)[-1][0]
+  killed_at = checkpoints.list_checkpoints(second_trial)[-1][0]
   finished = _trial(root, 0)
   before = {name: _read(os.path.join(finished, name))
-            for name in (common.METRICS_CSV, common.INVOCATIONS_JSONL)}
-  before['checkpoints'] = common.list_checkpoints(finished)
+            for name in (metrics.METRICS_CSV, metrics.INVOCATIONS_JSONL)}
+  before['checkpoints'] = checkpoints.list_checkpoints(finished)
   second = _run('agents.sweep', *SWEEP, f'--logdir={root}')
   return dict(root=root, first=first_output, second=second,
               killed_at=killed_at, finished_before=before)
@@ -115,13 +116,13 @@ def test_a_sweep_writes_trial_folders_summary_and_figure(sweep):
   root = sweep['root']
   for seed in (0, 1):
     logdir = _trial(root, seed)
-    for name in (common.METRICS_CSV, common.CONFIG_JSON, common.CURVES_PNG,
-                 common.INVOCATIONS_JSONL, experiments.TRIAL_JSON,
+    for name in (metrics.METRICS_CSV, metrics.CONFIG_JSON, metrics.CURVES_PNG,
+                 metrics.INVOCATIONS_JSONL, experiments.TRIAL_JSON,
                  experiments.TRIAL_LOG):
       assert os.path.isfile(os.path.join(logdir, name)), name
     assert any(name.startswith('events.') for name in
                os.listdir(os.path.join(logdir, 'tensorboard')))
-    assert common.list_checkpoints(logdir)[-1][0] == TOTAL
+    assert checkpoints.list_checkpoints(logdir)[-1][0] == TOTAL
     assert _steps(logdir) == list(range(0, TOTAL + 1, ROLLOUT))
     with open(os.path.join(logdir, experiments.TRIAL_JSON)) as file:
       record = json.load(file)
@@ -152,11 +153,11 @@ def test_a_rerun_skips_the_finished_trial_and_resumes_the_killed_one(sweep):
   # and invocations as before the re-run.
   finished = _trial(root, 0)
   before = sweep['finished_before']
-  assert _read(os.path.join(finished, common.METRICS_CSV)) == before[
-      common.METRICS_CSV]
-  assert _read(os.path.join(finished, common.INVOCATIONS_JSONL)) == before[
-      common.INVOCATIONS_JSONL]
-  assert common.list_checkpoints(finished) == before['checkpoints']
+  assert _read(os.path.join(finished, metrics.METRICS_CSV)) == before[
+      metrics.METRICS_CSV]
+  assert _read(os.path.join(finished, metrics.INVOCATIONS_JSONL)) == before[
+      metrics.INVOCATIONS_JSONL]
+  assert checkpoints.list_checkpoints(finished) == before['checkpoints']
   # The killed one continued from its newest checkpoint, no step repeated
   # or skipped.
   resumed = _trial(root, 1)
@@ -208,7 +209,7 @@ def test_a_trial_gives_the_metrics_of_agents_train(sweep, tmp_path):
   plain_rows = experiments.trial_metrics(plain)
   assert len(trial_rows) == len(plain_rows) == TOTAL // ROLLOUT + 1
   for trial_row, plain_row in zip(trial_rows, plain_rows):
-    for column in common.METRICS_COLUMNS:
+    for column in metrics.METRICS_COLUMNS:
       if column in _CLOCK_COLUMNS:
         continue
       a, b = trial_row[column], plain_row[column]

@@ -15,7 +15,9 @@ import zipfile
 import numpy as np
 import pytest
 
-from agents import common
+from agents import checkpoints
+from agents import metrics
+from agents import vec_envs
 from agents import curves
 import terminal
 
@@ -40,8 +42,8 @@ def _run(module, *args, timeout=240):
 
 
 def _steps(logdir):
-  return [int(r['step']) for r in common.read_metrics(
-      os.path.join(logdir, common.METRICS_CSV))]
+  return [int(r['step']) for r in metrics.read_metrics(
+      os.path.join(logdir, metrics.METRICS_CSV))]
 
 
 @pytest.fixture(name='trained', scope='module')
@@ -56,15 +58,15 @@ def fixture_trained(tmp_path_factory):
 def test_training_writes_checkpoint_logs_and_plot(trained):
   logdir, _ = trained
   assert _steps(logdir) == [0, ROLLOUT, 2 * ROLLOUT, 3 * ROLLOUT]
-  rows = common.read_metrics(os.path.join(logdir, common.METRICS_CSV))
+  rows = metrics.read_metrics(os.path.join(logdir, metrics.METRICS_CSV))
   assert all(0.0 <= r['eval_success_rate'] <= 1.0 for r in rows)
   assert all(r['train_episodes'] >= 1 for r in rows[1:])  # 40-step episodes.
   assert all(r['steps_per_second'] > 0 for r in rows[1:])
-  checkpoints = common.list_checkpoints(logdir)
-  assert checkpoints[-1][0] == 3 * ROLLOUT
-  assert len(checkpoints) == 2  # --keep_checkpoints default.
-  path = checkpoints[-1][1]
-  state = common.load_training_state(path)
+  found = checkpoints.list_checkpoints(logdir)
+  assert found[-1][0] == 3 * ROLLOUT
+  assert len(found) == 2  # --keep_checkpoints default.
+  path = found[-1][1]
+  state = checkpoints.load_training_state(path)
   assert state['step'] == 3 * ROLLOUT
   assert state['config']['task'] == 'grab_right'
   with zipfile.ZipFile(path) as archive:
@@ -80,10 +82,10 @@ def test_training_writes_checkpoint_logs_and_plot(trained):
   assert 'ReLU' in repr(model.policy.mlp_extractor.value_net)
   events = os.listdir(os.path.join(logdir, 'tensorboard'))
   assert any(name.startswith('events.') for name in events)
-  with open(os.path.join(logdir, common.CURVES_PNG), 'rb') as file:
+  with open(os.path.join(logdir, metrics.CURVES_PNG), 'rb') as file:
     assert file.read(8) == b'\x89PNG\r\n\x1a\n'
   assert not any(name.endswith('.tmp') for name in os.listdir(
-      common.checkpoint_dir(logdir)))
+      checkpoints.checkpoint_dir(logdir)))
 
 
 def test_resume_after_kill_continues_the_step_count(tmp_path):
@@ -95,20 +97,20 @@ def test_resume_after_kill_continues_the_step_count(tmp_path):
       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
   deadline = time.time() + 180
   try:
-    while not common.list_checkpoints(logdir):
+    while not checkpoints.list_checkpoints(logdir):
       assert process.poll() is None, 'training ended before a checkpoint'
       assert time.time() < deadline, 'no checkpoint within 180 s'
       time.sleep(0.05)
   finally:
     process.send_signal(signal.SIGKILL)
     process.wait()
-  killed_at = common.list_checkpoints(logdir)[-1][0]
+  killed_at = checkpoints.list_checkpoints(logdir)[-1][0]
   assert killed_at < total
   result = _run('agents.train', *args, '--resume')
   assert result.returncode == 0, result.stderr[-3000:]
   assert f'from step {killed_at}' in result.stdout
   assert _steps(logdir) == list(range(0, total + 1, ROLLOUT))
-  assert common.list_checkpoints(logdir)[-1][0] == total
+  assert checkpoints.list_checkpoints(logdir)[-1][0] == total
   # Resuming a finished run trains nothing and keeps the log.
   again = _run('agents.train', *args, '--resume')
   assert again.returncode == 0, again.stderr[-3000:]
@@ -160,11 +162,11 @@ def test_evaluate_on_a_terminal_counts_episodes_and_video_frames(trained,
 
 def test_a_run_records_its_command_and_commit(trained):
   logdir, _ = trained
-  with open(os.path.join(logdir, common.INVOCATIONS_JSONL)) as file:
+  with open(os.path.join(logdir, metrics.INVOCATIONS_JSONL)) as file:
     (line,) = [json.loads(text) for text in file]
   assert line['command'][:4] == ['python', '-m', 'agents.train', FAST[0]]
   assert line['start_step'] == 0
-  commit, _ = common.source_commit()
+  commit, _ = metrics.source_commit()
   assert line['commit'] == commit and len(commit) == 40
 
 
@@ -200,8 +202,8 @@ def test_a_shipped_policy_acts_as_its_checkpoint(trained, tmp_path):
   policy = pretrained.load('pretrained:grab_right', directory)
   assert policy.metadata['step'] == 3 * ROLLOUT
   assert policy.metadata['task_kwargs'] == {}
-  model = ppo.PPO.load(common.resolve_checkpoint(logdir), device='cpu')
-  env = common.make_env('grab_right')
+  model = ppo.PPO.load(checkpoints.resolve_checkpoint(logdir), device='cpu')
+  env = vec_envs.make_env('grab_right')
   observation, _ = env.reset(seed=0)
   for _ in range(5):
     expected = model.predict(observation, deterministic=True)[0]
@@ -243,7 +245,7 @@ def test_parallel_envs_train(tmp_path):
                 f'--total_steps={2 * ROLLOUT}', f'--logdir={logdir}')
   assert result.returncode == 0, result.stderr[-3000:]
   assert _steps(logdir) == [0, ROLLOUT, 2 * ROLLOUT]
-  assert common.load_training_state(common.resolve_checkpoint(logdir))[
+  assert checkpoints.load_training_state(checkpoints.resolve_checkpoint(logdir))[
       'config']['n_envs'] == 2
 
 
@@ -261,8 +263,8 @@ def test_checkpoint_write_is_atomic(tmp_path):
         archive.writestr('data', self.payload)
 
   logdir = str(tmp_path)
-  state = dict(format=common.CHECKPOINT_FORMAT, step=10)
-  common.save_checkpoint(FakeModel('first'), state, logdir, 10)
+  state = dict(format=checkpoints.CHECKPOINT_FORMAT, step=10)
+  checkpoints.save_checkpoint(FakeModel('first'), state, logdir, 10)
   original_replace = os.replace
 
   def killed(*args):
@@ -271,15 +273,15 @@ def test_checkpoint_write_is_atomic(tmp_path):
   os.replace = killed
   try:
     with pytest.raises(KeyboardInterrupt):
-      common.save_checkpoint(FakeModel('second'), dict(state, step=20),
+      checkpoints.save_checkpoint(FakeModel('second'), dict(state, step=20),
                              logdir, 20)
   finally:
     os.replace = original_replace
-  assert [s for s, _ in common.list_checkpoints(logdir)] == [10]
-  assert common.load_training_state(
-      common.resolve_checkpoint(logdir))['step'] == 10
-  common.remove_temporary_checkpoints(logdir)
-  assert os.listdir(common.checkpoint_dir(logdir)) == ['ckpt_0000000010.zip']
+  assert [s for s, _ in checkpoints.list_checkpoints(logdir)] == [10]
+  assert checkpoints.load_training_state(
+      checkpoints.resolve_checkpoint(logdir))['step'] == 10
+  checkpoints.remove_temporary_checkpoints(logdir)
+  assert os.listdir(checkpoints.checkpoint_dir(logdir)) == ['ckpt_0000000010.zip']
 
 
 def test_plot_over_seeds_aligns_steps(tmp_path):
@@ -288,7 +290,7 @@ def test_plot_over_seeds_aligns_steps(tmp_path):
     logdir = str(tmp_path / f'seed_{seed}')
     os.makedirs(logdir)
     for step in (0, 100, 200) + ((300,) if seed else ()):
-      common.append_metrics(os.path.join(logdir, common.METRICS_CSV), dict(
+      metrics.append_metrics(os.path.join(logdir, metrics.METRICS_CSV), dict(
           step=step, eval_success_rate=scale * step / 1000,
           train_mean_reward=scale * step))
     logdirs.append(logdir)
@@ -367,14 +369,14 @@ def test_kills_at_random_moments_never_corrupt_a_checkpoint(tmp_path):
   args = (*FAST, f'--total_steps={total}', f'--logdir={logdir}', '--resume')
   rng = np.random.default_rng(0)
   for delay in rng.uniform(0.0, 2.0, size=3):
-    before = [step for step, _ in common.list_checkpoints(logdir)]
+    before = [step for step, _ in checkpoints.list_checkpoints(logdir)]
     process = subprocess.Popen(
         [sys.executable, '-m', 'agents.train', *args], cwd=REPO, env=_env(),
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 180
     try:
       # Wait for this run's first new checkpoint, then kill at random.
-      while [s for s, _ in common.list_checkpoints(logdir)] == before:
+      while [s for s, _ in checkpoints.list_checkpoints(logdir)] == before:
         if process.poll() is not None:
           break
         assert time.time() < deadline, 'no checkpoint within 180 s'
@@ -383,13 +385,13 @@ def test_kills_at_random_moments_never_corrupt_a_checkpoint(tmp_path):
     finally:
       process.send_signal(signal.SIGKILL)
       process.wait()
-    for step, path in common.list_checkpoints(logdir):
-      assert common.load_training_state(path)['step'] == step
+    for step, path in checkpoints.list_checkpoints(logdir):
+      assert checkpoints.load_training_state(path)['step'] == step
       assert PPO.load(path, device='cpu').num_timesteps == step
   result = _run('agents.train', *args)
   assert result.returncode == 0, result.stderr[-3000:]
   assert _steps(logdir) == list(range(0, total + 1, ROLLOUT))
-  assert common.list_checkpoints(logdir)[-1][0] == total
+  assert checkpoints.list_checkpoints(logdir)[-1][0] == total
 
 
 def test_vec_env_workers_are_pinned_one_per_core():
@@ -397,9 +399,9 @@ def test_vec_env_workers_are_pinned_one_per_core():
   import gymnasium  # pylint: disable=g-import-not-at-top
   factory = functools.partial(gymnasium.make, 'CartPole-v1')
   cpus = sorted(os.sched_getaffinity(0))
-  assert common.worker_cpus(3) == [cpus[i % len(cpus)] for i in range(3)]
-  pinned = common.make_vec_env(factory, 2, seed=0)
-  plain = common.make_vec_env(factory, 2, seed=0, pin_workers=False)
+  assert vec_envs.worker_cpus(3) == [cpus[i % len(cpus)] for i in range(3)]
+  pinned = vec_envs.make_vec_env(factory, 2, seed=0)
+  plain = vec_envs.make_vec_env(factory, 2, seed=0, pin_workers=False)
   try:
     assert [os.sched_getaffinity(p.pid) for p in pinned.processes] == [
         {cpus[0]}, {cpus[1 % len(cpus)]}]
@@ -416,7 +418,7 @@ def test_vec_env_workers_are_pinned_one_per_core():
   finally:
     pinned.close()
     plain.close()
-  assert type(common.make_vec_env(factory, 1, seed=0)).__name__ == (
+  assert type(vec_envs.make_vec_env(factory, 1, seed=0)).__name__ == (
       'DummyVecEnv')
   assert os.sched_getaffinity(0) == set(cpus)  # this process: untouched.
 

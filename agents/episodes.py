@@ -1,0 +1,165 @@
+"""Episodes and the policies that run them.
+
+- `run_episodes` runs a policy on a `DexDLOEnv`; `summarize_episodes`
+  reduces the episodes to rates and means.
+- Policies to run (agents.evaluate, agents.tsne): `load_policy` (a
+  checkpoint or `pretrained:<task>`) and `policy_env`, the environment its
+  evaluation runs on; agents.render runs a checkpoint on a composer
+  environment (`policy_from_checkpoint`).
+"""
+
+import typing
+
+import numpy as np
+
+from dexdlo_suite import gym_env
+from dexdlo_suite.tasks import base as tasks_base
+
+from . import checkpoints
+from . import vec_envs
+
+CONTROL_TIMESTEP = tasks_base.CONTROL_TIMESTEP  # s per control step.
+
+
+def run_episodes(env, predict, episodes, seed=None, on_episode=None):
+  """Runs `episodes` episodes of `predict` on a `DexDLOEnv`.
+
+  Args:
+    env: a `gym_env.DexDLOEnv`.
+    predict: maps a (stacked) observation to a normalized action.
+    episodes: number of episodes.
+    seed: seeds the first reset (None: continue the env's random state).
+    on_episode: if given, called with each episode's dict when it ends.
+
+  Returns:
+    A list of dicts, one per episode: reward, length (control steps),
+    success, failure, failure_reason, truncated, time_to_success_s (None
+    unless success), and the true distance of X to G at the start and the
+    end, with their difference, distance_moved_m (m; positive: toward G).
+  """
+  results = []
+  for index in range(episodes):
+    observation, info = env.reset(seed=seed if index == 0 else None)
+    start_distance = info['goal_distance']
+    total, length = 0.0, 0
+    while True:
+      observation, reward, terminated, truncated, info = env.step(
+          predict(observation))
+      total += reward
+      length += 1
+      if terminated or truncated:
+        break
+    success = bool(info['is_success'])
+    results.append(dict(
+        reward=total, length=length, success=success,
+        failure=bool(info['is_failure']),
+        failure_reason=info['failure_reason'], truncated=bool(truncated),
+        time_to_success_s=length * CONTROL_TIMESTEP if success else None,
+        start_distance_m=start_distance, end_distance_m=info['goal_distance'],
+        distance_moved_m=start_distance - info['goal_distance']))
+    if on_episode is not None:
+      on_episode(results[-1])
+  return results
+
+
+def summarize_episodes(results):
+  """Success rate, mean/std reward, mean length, mean time to success,
+  mean distance X moved toward G (all episodes, and the successful ones)."""
+  nan = float('nan')
+  if not results:
+    return dict(episodes=0, success_rate=nan, mean_reward=nan,
+                std_reward=nan, mean_length=nan, mean_time_to_success_s=nan,
+                mean_distance_moved_m=nan,
+                mean_distance_moved_in_success_m=nan)
+  rewards = np.array([r['reward'] for r in results])
+  times = [r['time_to_success_s'] for r in results if r['success']]
+  return dict(
+      episodes=len(results),
+      success_rate=float(np.mean([r['success'] for r in results])),
+      mean_reward=float(rewards.mean()),
+      std_reward=float(rewards.std()),
+      mean_length=float(np.mean([r['length'] for r in results])),
+      mean_time_to_success_s=float(np.mean(times)) if times else nan,
+      mean_distance_moved_m=float(np.mean(
+          [r['distance_moved_m'] for r in results])),
+      mean_distance_moved_in_success_m=float(np.mean(
+          [r['distance_moved_m'] for r in results if r['success']]))
+      if times else nan)
+
+
+def policy_from_checkpoint(path, dm_env):
+  """A `TimeStep -> joint targets` callable running a PPO checkpoint on a
+  DexDLO composer environment (deterministic actions, the adapter's frame
+  stack and action scaling). `path`: a checkpoint file or a log directory."""
+  model = checkpoints.load_ppo(checkpoints.resolve_checkpoint(path),
+                               device='cpu')
+  return gym_env.DmEnvPolicy(
+      dm_env, lambda o: model.predict(o, deterministic=True)[0])
+
+
+def _evaluation_task_kwargs(config, initial_successes):
+  """The training kwargs, with `initial_successes` when one is asked for."""
+  kwargs = dict(config['task_kwargs'])
+  if initial_successes is None:
+    return kwargs, None
+  return dict(kwargs, initial_successes=initial_successes), initial_successes
+
+
+class Policy(typing.NamedTuple):
+  """A policy to run (`load_policy`): `predict` maps a stacked observation
+  to a normalized action; `config` is its training configuration (task,
+  task_kwargs, max_episode_steps); `curriculum_state` the level its run
+  reached; `source` the checkpoint path or `pretrained:<task>`."""
+  predict: typing.Callable
+  config: dict
+  curriculum_state: typing.Any
+  source: str
+  step: int
+
+
+def load_checkpoint_policy(path):
+  """A checkpoint zip's deterministic policy (its mean action)."""
+  # pylint: disable=g-import-not-at-top
+  from . import ppo
+  import torch
+  # pylint: enable=g-import-not-at-top
+  torch.set_num_threads(ppo.rollout_threads(None, n_envs=1))
+  state = checkpoints.load_training_state(path)
+  model = checkpoints.load_ppo(path, device='cpu')
+  return Policy(lambda o: model.predict(o, deterministic=True)[0],
+                state['config'], state['rng']['curricula'][0], path,
+                state['step'])
+
+
+def load_pretrained_policy(name):
+  """A shipped policy, `pretrained:<task>` (agents.pretrained)."""
+  from . import pretrained  # pylint: disable=g-import-not-at-top
+  policy = pretrained.load(name)
+  config = policy.metadata
+  return Policy(policy, config, config['curriculum_state'],
+                pretrained.PREFIX + policy.task, config['step'])
+
+
+def load_policy(name):
+  """`pretrained:<task>`, a checkpoint zip or a training log directory (its
+  newest checkpoint), as `Policy`."""
+  from . import pretrained  # pylint: disable=g-import-not-at-top
+  if name.startswith(pretrained.PREFIX):
+    return load_pretrained_policy(name)
+  return load_checkpoint_policy(checkpoints.resolve_checkpoint(name))
+
+
+def policy_env(config, curriculum_state, initial_successes=None,
+               max_episode_steps=None):
+  """The environment a policy of the training `config` is evaluated on:
+  its task with its training kwargs, at `initial_successes` when given,
+  else at `curriculum_state`; its episode limit unless `max_episode_steps`
+  overrides it. Returns (env, task_kwargs, initial_successes used,
+  episode limit)."""
+  task_kwargs, used_successes = _evaluation_task_kwargs(config,
+                                                        initial_successes)
+  limit = max_episode_steps or config['max_episode_steps']
+  env = vec_envs.make_env(config['task'], task_kwargs, limit)
+  if used_successes is None:
+    env.set_curriculum_state(curriculum_state)
+  return env, task_kwargs, used_successes, limit
