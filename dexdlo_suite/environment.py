@@ -61,7 +61,15 @@ ends with reward 0 and discount 0, as in composer.
 
 A recompile replaces `env.physics` (an update in place keeps it): never
 keep a reference to it across resets (composer's own rule).
+
+All of the above reads composer's private attributes. It is on only under
+the dm_control releases it was verified against (`VERIFIED_DM_CONTROL`: the
+tests compare every path with composer's own); under any other release this
+class is composer.Environment with `recompile_mjcf_every_episode=True`, and
+says so once in the log.
 """
+
+import importlib.metadata
 
 from absl import logging
 from dm_control import composer
@@ -82,6 +90,32 @@ _RK4 = int(mujoco.mjtIntegrator.mjINT_RK4)
 FRESH_ARRAY = observations.FRESH_ARRAY
 
 _SUBSTEP_HOOKS = ('before_substep', 'after_substep')
+
+# The dm_control releases whose internals the fast paths were verified on.
+VERIFIED_DM_CONTROL = ('1.0.52',)
+_UNVERIFIED_LOGGED = False
+
+
+def internals_verified(version=None):
+  """Whether dm_control `version` (default: the installed one) is in
+  `VERIFIED_DM_CONTROL`."""
+  if version is None:
+    try:
+      version = importlib.metadata.version('dm_control')
+    except importlib.metadata.PackageNotFoundError:
+      return False
+  return version in VERIFIED_DM_CONTROL
+
+
+def _log_unverified():
+  global _UNVERIFIED_LOGGED
+  if not _UNVERIFIED_LOGGED:
+    logging.warning(
+        'dexdlo_suite.environment: this dm_control is not one of %s, which '
+        'its fast paths were verified on; it runs as composer.Environment '
+        '(recompiling every episode, composer\'s own step).',
+        VERIFIED_DM_CONTROL)
+    _UNVERIFIED_LOGGED = True
 
 
 class _Updater(updater_module.Updater):
@@ -184,9 +218,14 @@ class Environment(composer.Environment):
                **kwargs):
     """As composer.Environment; `fast_step=False` always steps through
     composer's own loop, and `reshape_in_place=False` always recompiles a
-    changed model (the references the fast paths are tested against)."""
-    self._fast_step = bool(fast_step)
-    self._reshape_in_place = bool(reshape_in_place)
+    changed model (the references the fast paths are tested against).
+    Under an unverified dm_control (module docstring) all three are off."""
+    self._plain = not internals_verified()
+    if self._plain:
+      _log_unverified()
+      kwargs['recompile_mjcf_every_episode'] = True
+    self._fast_step = bool(fast_step) and not self._plain
+    self._reshape_in_place = bool(reshape_in_place) and not self._plain
     self._try_in_place = False
     self._fast_physics = None
     self._checked_physics = None
@@ -204,6 +243,8 @@ class Environment(composer.Environment):
     return self._fast_step
 
   def _make_observation_updater(self):
+    if self._plain:
+      return super()._make_observation_updater()
     pad_with_initial_value = (self._delayed_observation_padding
                               == composer.ObservationPadding.INITIAL_VALUE)
     return _Updater(self._task.observables,
@@ -212,6 +253,8 @@ class Environment(composer.Environment):
                     pad_with_initial_value)
 
   def _reset_attempt(self):
+    if self._plain:
+      return super()._reset_attempt()
     changed = getattr(self._task, 'mjcf_changed', None)
     if not self._recompile_mjcf_every_episode and changed is not None:
       if self._fixed_initial_state:
@@ -234,7 +277,7 @@ class Environment(composer.Environment):
     composer's `_recompile_physics_and_update_observables` then runs the
     `after_compile` hooks and rebuilds the observation updater."""
     update = getattr(self._task, 'update_model_in_place', None)
-    if not (self._try_in_place and update is not None
+    if self._plain or not (self._try_in_place and update is not None
             and update(self._physics)):
       super()._recompile_physics()
       # (Unset during composer's __init__, which compiles first.)
@@ -332,7 +375,7 @@ class Environment(composer.Environment):
     """Updates the environment using the action and returns a `TimeStep`:
     composer.Environment.step, through the fast path when it can (module
     docstring)."""
-    if not self._can_step_fast():
+    if self._plain or not self._can_step_fast():
       return super().step(action)
     if self._reset_next_step:
       self._reset_next_step = False
