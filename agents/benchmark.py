@@ -24,17 +24,13 @@ the actuators' control ranges; the task then applies its 0.4 rad limit):
   `--vec_rounds` blocks, the sizes interleaved), and the scaling: the median
   over rounds of the largest size's throughput over one environment's, with
   a distribution-free 95 % interval of that median (`median_interval`);
-- `vec_reference_*` (`--vec_reference`): the same for `ConstantWorkEnv`, a
-  stand-in whose every step does the same physics work, in the same rounds:
-  the scaling the machine and the pipes allow without step-to-step variation;
-- `machine_probe` (`--machine`, on the first task): how much the time of one
-  fixed physics step varies when repeated (the machine's speed), and what two
-  processes that only repeat it get over one (`measure_machine`);
 - `split`: the share of a step spent in physics, observables, `measure` (the
   task's `_measure`: the site gather, the contact-state tests and the
   distances), reward and termination, action handling and the rest of composer
   (manual timers, in a separate run; `--profile` also prints cProfile's top
-  functions).
+  functions);
+- `ppo` (`--ppo`, on the first task): one SB3 PPO iteration's rollout and
+  update times as `agents.train` runs them, projected to 1e6 steps.
 
   MENAGERIE_ROOT=/work/shared/menagerie MUJOCO_GL=egl PYTHONPATH=. \
     python -m agents.benchmark --tasks=grab_right --steps=2000 \
@@ -59,7 +55,6 @@ import time
 
 from absl import app
 from absl import flags
-import gymnasium
 import numpy as np
 
 from dexdlo_suite import suite
@@ -89,15 +84,6 @@ _VEC_ROUNDS = flags.DEFINE_integer(
 _PIN_WORKERS = flags.DEFINE_boolean(
     'pin_workers', True, 'Pin SubprocVecEnv worker i to the i-th core, as '
     'agents.train does (False: SB3\'s plain SubprocVecEnv).')
-_VEC_REFERENCE = flags.DEFINE_boolean(
-    'vec_reference', True, 'Also time, in the same rounds, the scaling of a '
-    'stand-in environment whose every step does the same physics work, as '
-    'long as the task\'s mean step (ConstantWorkEnv): what the machine '
-    'allows without step-to-step variation.')
-_MACHINE = flags.DEFINE_boolean(
-    'machine', False, 'Also measure, on the first task\'s fixed step '
-    '(ConstantWorkEnv), how much the machine\'s speed varies and what two '
-    'processes that only compute get over one (measure_machine).')
 _RESETS = flags.DEFINE_integer('resets', 5, 'Resets timed per kind.',
                                lower_bound=1)
 _SEED = flags.DEFINE_integer('seed', 0, 'Environment and action seed.')
@@ -333,165 +319,6 @@ def make_gym_env(task_name, seed):
   return gym_env.make_env(task_name, environment_kwargs={'random_state': seed})
 
 
-class ConstantWorkEnv(gymnasium.Env):
-  """The scaling reference: a Gymnasium environment whose every step does
-  the same physics work, `substeps` calls of `mj_step` from one fixed state
-  of the task (reached by `settle_steps` random actions from `seed`), and
-  returns that state's observation and info (the same pipe traffic as the
-  task's). Its SubprocVecEnv scaling is what the machine and the pipes allow
-  for a workload of this size with no step-to-step variation of its own; the
-  task's differs from it by what the task's varying step cost (contacts,
-  solver iterations, resets) adds to the wait for the slower worker."""
-
-  def __init__(self, task_name, seed, substeps=PHYSICS_SUBSTEPS,
-               settle_steps=50):
-    self._env = make_gym_env(task_name, seed)
-    self.observation_space = self._env.observation_space
-    self.action_space = self._env.action_space
-    self._substeps = substeps
-    self._env.reset(seed=seed)
-    rng = np.random.RandomState(seed)
-    for _ in range(settle_steps):
-      self._output = self._env.step(
-          rng.uniform(-1, 1, self.action_space.shape).astype(np.float32))
-    import mujoco  # pylint: disable=g-import-not-at-top
-    self._mujoco = mujoco
-    physics = self._env.unwrapped.dm_env.physics
-    self._model, self._data = physics.model.ptr, physics.data.ptr
-    self._kind = mujoco.mjtState.mjSTATE_INTEGRATION
-    self._state = np.empty(mujoco.mj_stateSize(self._model, self._kind))
-    mujoco.mj_getState(self._model, self._data, self._state, self._kind)
-
-  def reset(self, *, seed=None, options=None):
-    del seed, options
-    return self._output[0], dict(self._output[4])
-
-  def step(self, action):
-    del action
-    mujoco = self._mujoco
-    mujoco.mj_setState(self._model, self._data, self._state, self._kind)
-    for _ in range(self._substeps):
-      mujoco.mj_step(self._model, self._data)
-    observation, _, _, _, info = self._output
-    return observation, 0.0, False, False, dict(info)
-
-  def close(self):
-    self._env.close()
-
-
-def make_constant_work_env(task_name, seed, substeps):
-  """A picklable factory of `ConstantWorkEnv` for SubprocVecEnv."""
-  return ConstantWorkEnv(task_name, seed, substeps)
-
-
-def constant_work_substeps(task_name, seed, blocks=40, block=25):
-  """The `ConstantWorkEnv` substeps whose work lasts as long as the task's
-  mean Gymnasium step under random actions: both timed here, in alternating
-  blocks, so that drifts in the machine's speed cancel."""
-  task_env = make_gym_env(task_name, seed)
-  task_env.reset(seed=seed)
-  reference = ConstantWorkEnv(task_name, seed, substeps=1)
-  rng = np.random.RandomState(seed)
-  task_seconds = reference_seconds = 0.0
-  for _ in range(blocks):
-    actions = rng.uniform(-1, 1, (block,) + task_env.action_space.shape)
-    actions = actions.astype(np.float32)
-    start = time.perf_counter()
-    for action in actions:
-      _, _, terminated, truncated, _ = task_env.step(action)
-      if terminated or truncated:
-        task_env.reset()
-    task_seconds += time.perf_counter() - start
-    start = time.perf_counter()
-    for action in actions:
-      reference.step(action)
-    reference_seconds += time.perf_counter() - start
-  task_env.close()
-  reference.close()
-  return max(1, round(task_seconds / reference_seconds))
-
-
-_PACKAGE_PARENT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-_COMPUTE_SCRIPT = """
-import importlib, os, sys, time
-import numpy as np
-sys.path.insert(0, sys.argv[6])
-benchmark = importlib.import_module(sys.argv[5] + '.benchmark')
-task, seed, cpu, seconds = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
-os.sched_setaffinity(0, {cpu})
-env = benchmark.ConstantWorkEnv(task, seed)
-action = np.zeros(env.action_space.shape, np.float32)
-env.step(action)
-print('ready', flush=True)
-sys.stdin.readline()
-steps, start = 0, time.perf_counter()
-while time.perf_counter() - start < seconds:
-  env.step(action)
-  steps += 1
-print(steps / (time.perf_counter() - start), flush=True)
-"""
-
-
-def _compute_rates(task_name, seed, cpus, seconds):
-  """Steps/s of `ConstantWorkEnv`, one fresh process per core in `cpus`, all
-  started together once every one is built (no pipes while they run)."""
-  processes = [subprocess.Popen(
-      # This package, by the name and from the folder it was imported as:
-      # `agents` in a checkout, `dexdlo_suite_agents` installed.
-      [sys.executable, '-c', _COMPUTE_SCRIPT, task_name, str(seed), str(cpu),
-       str(seconds), __package__, _PACKAGE_PARENT], stdin=subprocess.PIPE,
-      stdout=subprocess.PIPE, text=True, env=dict(os.environ)) for cpu in cpus]
-  try:
-    for process in processes:
-      if process.stdout.readline().strip() != 'ready':
-        raise RuntimeError('A compute probe failed to start.')
-    for process in processes:
-      process.stdin.write('go\n')
-      process.stdin.flush()
-    return [float(process.stdout.readline()) for process in processes]
-  finally:
-    for process in processes:
-      process.kill()
-      process.wait()
-
-
-def measure_machine(task_name, seed, seconds=4.0, rounds=3, repeats=2000):
-  """What the machine itself allows, with `ConstantWorkEnv`'s fixed step:
-
-  - `repeat_step_cv`: the coefficient of variation of that step's time,
-    repeated `repeats` times in this process (the step is the same every
-    time, so this is the machine's speed varying), and its lag-1
-    autocorrelation `repeat_step_lag1`;
-  - `parallel_compute_scaling`: per round, the throughput of two processes
-    that only repeat the step, one per core, over the mean of each alone:
-    the ceiling for 2 workers before any pipe or lockstep wait.
-  """
-  from . import vec_envs  # pylint: disable=g-import-not-at-top
-  env = ConstantWorkEnv(task_name, seed)
-  action = np.zeros(env.action_space.shape, np.float32)
-  times = np.empty(repeats)
-  for i in range(repeats):
-    start = time.perf_counter()
-    env.step(action)
-    times[i] = time.perf_counter() - start
-  env.close()
-  times = times[repeats // 10:]  # warm-up
-  centred = times - times.mean()
-  result = {'repeat_step_us': float(times.mean() * 1e6),
-            'repeat_step_cv': float(times.std() / times.mean()),
-            'repeat_step_lag1': float(np.dot(centred[:-1], centred[1:])
-                                      / np.dot(centred, centred))}
-  cpus = vec_envs.worker_cpus(2)
-  ratios = []
-  for _ in range(rounds):
-    alone = [_compute_rates(task_name, seed, [cpu], seconds)[0]
-             for cpu in cpus]
-    together = _compute_rates(task_name, seed, cpus, seconds)
-    ratios.append(sum(together) / np.mean(alone))
-  result['parallel_compute_scaling'] = ratios
-  return result
-
-
 def median_interval(values, level=0.95):
   """A distribution-free confidence interval of the median of `values`:
   the order statistics (x_(k), x_(n+1-k)), 1-based, with k the largest
@@ -528,8 +355,7 @@ def measure_gym(task_name, seed, steps):
   return steps / elapsed
 
 
-def measure_vec(task_name, seed, sizes, steps, rounds, reference=False,
-                pin_workers=True):
+def measure_vec(task_name, seed, sizes, steps, rounds, pin_workers=True):
   """SubprocVecEnv throughput (env steps/s, all envs together) per size.
 
   All vector envs are built first; then each round times a block of
@@ -537,9 +363,7 @@ def measure_vec(task_name, seed, sizes, steps, rounds, reference=False,
   sees the same machine load. Returns the median block per size, the median
   over rounds of the round's largest-to-1 ratio (paired within a round:
   drifts in the machine's speed cancel) and its 95 % interval
-  (`median_interval`). With `reference`, `ConstantWorkEnv`, its step as long
-  as the task's (`constant_work_substeps`), runs in the same rounds, every
-  worker on the same fixed state; its figures come under `vec_reference_`.
+  (`median_interval`).
   """
   # pylint: disable=g-import-not-at-top
   from stable_baselines3.common import vec_env
@@ -547,45 +371,34 @@ def measure_vec(task_name, seed, sizes, steps, rounds, reference=False,
   # pylint: enable=g-import-not-at-top
   cls = (vec_envs.pinned_subproc_vec_env() if pin_workers
          else vec_env.SubprocVecEnv)
-  factories = {'vec': lambda i: functools.partial(make_gym_env, task_name,
-                                                  seed + i)}
-  result = {}
-  if reference:
-    substeps = constant_work_substeps(task_name, seed)
-    result['vec_reference_substeps'] = substeps
-    factories['vec_reference'] = lambda i: functools.partial(
-        make_constant_work_env, task_name, seed, substeps)
-  envs = {(kind, n): cls([factory(i) for i in range(n)])
-          for kind, factory in factories.items() for n in sizes}
+  envs = {n: cls([functools.partial(make_gym_env, task_name, seed + i)
+                  for i in range(n)]) for n in sizes}
   rng = np.random.RandomState(seed)
   block = max(1, steps // rounds)
-  samples = {key: [] for key in envs}
+  samples = {n: [] for n in sizes}
   try:
-    for (_, n), env in envs.items():
+    for n, env in envs.items():
       env.reset()
       for _ in range(10):  # warm-up
         env.step(rng.uniform(-1, 1, size=(n,) + env.action_space.shape)
                  .astype(np.float32))
     for _ in range(rounds):
-      for (kind, n), env in envs.items():
+      for n, env in envs.items():
         actions = rng.uniform(-1, 1, size=(block, n) + env.action_space.shape)
         actions = actions.astype(np.float32)
         start = time.perf_counter()
         for action in actions:
           env.step(action)
-        samples[kind, n].append(n * block / (time.perf_counter() - start))
+        samples[n].append(n * block / (time.perf_counter() - start))
   finally:
     for env in envs.values():
       env.close()
-  for kind in factories:
-    result[f'{kind}_steps_per_s'] = {
-        n: float(np.median(samples[kind, n])) for n in sizes}
-    result[f'{kind}_samples'] = {n: samples[kind, n] for n in sizes}
-    if 1 in sizes and len(sizes) > 1:
-      ratios = (np.array(samples[kind, max(sizes)])
-                / np.array(samples[kind, 1]))
-      result[f'{kind}_scaling'] = float(np.median(ratios))
-      result[f'{kind}_scaling_interval'] = median_interval(ratios)
+  result = {'vec_steps_per_s': {n: float(np.median(samples[n])) for n in sizes},
+            'vec_samples': samples}
+  if 1 in sizes and len(sizes) > 1:
+    ratios = np.array(samples[max(sizes)]) / np.array(samples[1])
+    result['vec_scaling'] = float(np.median(ratios))
+    result['vec_scaling_interval'] = median_interval(ratios)
   return result
 
 
@@ -669,8 +482,7 @@ def benchmark_task(task_name):
   sizes = sorted({int(x) for x in _N_ENVS.value})
   if sizes:
     result.update(measure_vec(task_name, seed, sizes, _VEC_STEPS.value,
-                              _VEC_ROUNDS.value, _VEC_REFERENCE.value,
-                              _PIN_WORKERS.value))
+                              _VEC_ROUNDS.value, _PIN_WORKERS.value))
   else:
     result['vec_steps_per_s'] = {}
   return result
@@ -691,19 +503,17 @@ def format_table(results):
       ('new-DLO recompile ms', 'reset_new_dlo_recompile_ms', '{:.0f}'),
       ('env MB', 'env_rss_mb', '{:.0f}'),
       ('vec scaling (95 % interval)', 'vec_scaling_text', '{}'),
-      ('constant-work scaling', 'vec_reference_scaling_text', '{}'),
   ]
   rows = [[title for title, _, _ in columns]]
   for result in results:
     result = dict(result, best_blocks='{:.0f} / {:.0f}'.format(
         result['env_steps_per_s_best_block'],
         result['physics_steps_per_s_best_block']))
-    for kind in ('vec', 'vec_reference'):
-      if f'{kind}_scaling' in result:
-        interval = result[f'{kind}_scaling_interval']
-        result[f'{kind}_scaling_text'] = '{:.2f} ({})'.format(
-            result[f'{kind}_scaling'],
-            '{:.2f}-{:.2f}'.format(*interval) if interval else 'few rounds')
+    if 'vec_scaling' in result:
+      interval = result['vec_scaling_interval']
+      result['vec_scaling_text'] = '{:.2f} ({})'.format(
+          result['vec_scaling'],
+          '{:.2f}-{:.2f}'.format(*interval) if interval else 'few rounds')
     rows.append([fmt.format(result[key]) if key in result else '-'
                  for _, key, fmt in columns])
   widths = [max(len(row[i]) for row in rows) for i in range(len(columns))]
@@ -713,10 +523,6 @@ def format_table(results):
   for result in results:
     vec = ', '.join(f'{n} envs: {v:.0f}/s'
                     for n, v in result['vec_steps_per_s'].items())
-    if result.get('vec_reference_steps_per_s'):
-      vec += ' (constant-work reference: ' + ', '.join(
-          f'{n} envs: {v:.0f}/s'
-          for n, v in result['vec_reference_steps_per_s'].items()) + ')'
     split = ', '.join(f'{k} {v:.0%}' for k, v in sorted(
         result['split']['share'].items(), key=lambda kv: -kv[1]))
     lines.append(f'{result["task"]}: SubprocVecEnv {vec or "skipped"}; '
@@ -745,13 +551,9 @@ def main(argv):
                 'n_envs': _N_ENVS.value, 'pin_workers': _PIN_WORKERS.value,
                 'vec_steps': _VEC_STEPS.value,
                 'vec_rounds': _VEC_ROUNDS.value,
-                'vec_reference': _VEC_REFERENCE.value,
                 'seed': _SEED.value},
       'tasks': results,
   }
-  if _MACHINE.value:
-    report['machine_probe'] = measure_machine(_TASKS.value[0], _SEED.value)
-    print('Machine:', json.dumps(report['machine_probe']))
   if _PPO.value:
     report['ppo'] = measure_ppo(_TASKS.value[0], _SEED.value,
                                 results[0]['gym_steps_per_s'])

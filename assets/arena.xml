@@ -5,7 +5,7 @@
        BUILD_NOTES.md. -->
   <compiler angle="radian" autolimits="true" boundmass="1e-5" boundinertia="1e-11"/>
   <!-- 500 Hz physics (paper Fig. "Policy training": controller at 500 Hz).
-       Solver settings chosen by measurement (BUILD_NOTES.md, agents/physics_sweep.py):
+       Solver settings chosen by measurement (BUILD_NOTES.md):
        ls_iterations 5 and islands off are the fastest settings that pass every check
        of tests/test_fidelity.py; one constraint island is the norm here, so island
        discovery is pure overhead. Elliptic cones and impratio 10 make the DLO creep on

@@ -1,7 +1,5 @@
 """The benchmark binary's measurements run and are consistent (short runs)."""
 
-import os
-
 import numpy as np
 import pytest
 
@@ -73,50 +71,14 @@ def test_median_interval_is_the_order_statistics_interval():
   assert hits / 2000 > 0.94
 
 
-def test_the_constant_work_env_repeats_one_step():
-  env = benchmark.ConstantWorkEnv('grab_right', seed=0, settle_steps=5)
-  observation, _ = env.reset()
-  data = env._data  # pylint: disable=protected-access
-  landings = []
-  actions = np.random.RandomState(0).uniform(
-      -1, 1, (3,) + env.action_space.shape)
-  for action in actions:
-    step_observation, reward, terminated, truncated, _ = env.step(
-        action.astype(np.float32))
-    landings.append(data.qpos.copy())
-    np.testing.assert_array_equal(step_observation, observation)
-    assert (reward, terminated, truncated) == (0.0, False, False)
-  # Whatever the action, every step starts from the same state: same work.
-  np.testing.assert_array_equal(landings[0], landings[1])
-  np.testing.assert_array_equal(landings[0], landings[2])
-  env.close()
-  # Sized to a grab_right step (physics 5 substeps of a varying state plus
-  # the Python around them): a few substeps of the fixed state, not 1 or 50.
-  assert 3 <= benchmark.constant_work_substeps('grab_right', 0, blocks=2) <= 15
-
-
-def test_measure_vec_reports_both_environments():
-  result = benchmark.measure_vec('bend', 0, [1, 2], steps=20, rounds=2,
-                                 reference=True)
-  for kind in ('vec', 'vec_reference'):
-    assert set(result[f'{kind}_steps_per_s']) == {1, 2}
-    assert all(v > 0 for v in result[f'{kind}_steps_per_s'].values())
-    assert len(result[f'{kind}_samples'][2]) == 2
-    assert result[f'{kind}_scaling'] > 0
-    assert result[f'{kind}_scaling_interval'] is None  # 2 rounds: too few
-  assert result['vec_reference_substeps'] >= 1
-
-
-@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2,
-                    reason='needs 2 cores to compare 2 processes with 1')
-def test_measure_machine_reports_the_machine_probe():
-  result = benchmark.measure_machine('bend', 0, seconds=0.5, rounds=1,
-                                     repeats=100)
-  # What the figures are depends on how busy the machine is, not on this
-  # code: only what each is (a time, a spread, a correlation, a ratio of
-  # two processes' throughput to one's) is checked.
-  assert result['repeat_step_us'] > 0
-  assert 0 <= result['repeat_step_cv'] < float('inf')
-  assert -1 <= result['repeat_step_lag1'] <= 1
-  (scaling,) = result['parallel_compute_scaling']
-  assert 0 < scaling < 2.5
+def test_measure_vec_reports_throughput_and_scaling():
+  result = benchmark.measure_vec('bend', 0, [1, 2], steps=20, rounds=2)
+  assert set(result['vec_steps_per_s']) == {1, 2}
+  assert all(v > 0 for v in result['vec_steps_per_s'].values())
+  samples = result['vec_samples']
+  assert len(samples[1]) == len(samples[2]) == 2
+  assert result['vec_steps_per_s'][2] == pytest.approx(np.median(samples[2]))
+  # The scaling pairs the sizes within each round.
+  assert result['vec_scaling'] == pytest.approx(
+      np.median(np.array(samples[2]) / np.array(samples[1])))
+  assert result['vec_scaling_interval'] is None  # 2 rounds: too few
