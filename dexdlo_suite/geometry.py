@@ -38,16 +38,8 @@ resting on the palm or the fingers, or held in front of the thumb, crosses
 neither.
 """
 
-import functools
-import logging
-import os
-
 import numpy as np
 
-try:  # Built by setup.py from _contact.c (optional: NumPy otherwise).
-  from dexdlo_suite import _contact
-except ImportError:
-  _contact = None
 
 # Ours (the paper gives none), m: how high the curtain reaches above the
 # forearm's axis; the Menagerie forearm is at most 7.5 cm in radius, so a DLO
@@ -232,70 +224,17 @@ def contact_states(keypoints, surface_points, height=DISABLED_SURFACE_HEIGHT):
 
 _CONTACT_STATES = {}  # contact_states' testers, by (n, height).
 
-# Which contact-state test `contact_state_test` picks by default: the
-# compiled one when it is built, unless the environment variable
-# DEXDLO_CONTACT_TEST=numpy asks for NumPy's (for comparisons; it reaches
-# SubprocVecEnv workers too).
-_CHOICES = ('', 'compiled', 'numpy')
-_CHOICE = os.environ.get('DEXDLO_CONTACT_TEST', '')
-if _CHOICE not in _CHOICES:
-  raise ValueError(f'DEXDLO_CONTACT_TEST must be one of {_CHOICES[1:]} or '
-                   f'unset, got {_CHOICE!r}.')
-if _CHOICE == 'compiled' and _contact is None:
-  raise ImportError('DEXDLO_CONTACT_TEST=compiled, but dexdlo_suite._contact '
-                    'is not built: reinstall the package with a C compiler.')
-COMPILED = _contact is not None and _CHOICE != 'numpy'
-_FALLBACK_LOGGED = False
-
-
-def compiled_measure():
-  """The compiled per-step measurement of the tasks (`measure` in
-  `_contact.c`: the site gather, the contact states and the hand-keypoint
-  distances in one call), or None where the compiled code is not picked
-  (`COMPILED`). `DLOGoalTask._measure` computes the same numbers with NumPy
-  otherwise."""
-  return _contact.measure if COMPILED else None
-
 
 def contact_state_test(keypoint_rows, surface_rows,
-                       height=DISABLED_SURFACE_HEIGHT, compiled=None):
+                       height=DISABLED_SURFACE_HEIGHT):
   """`contact_states` for points that sit in fixed rows of one array.
 
   Returns `test(points)` -> (1_controlled, 1_disabled) for an (R, 3) float64
   array whose rows `keypoint_rows` are P_0 .. P_{n-1} (n >= 2) and whose rows
   `surface_rows` are the 10 surface points (as `contact_states`'
-  `surface_points`). The task calls it every control step.
-
-  `compiled` (default: when it is built) picks the C test of `_contact.c`:
-  about 1 us a call, against 20 us for NumPy's (`ContactStates`) in a warm
-  loop and about 95 us inside a control step, where the physics has just
-  evicted NumPy's code from the caches. Both compute `_segments_cross`'
-  formulas and agree with `is_controlled` and `is_disabled`; they can differ
-  only where a keypoint lies on a triangle's edge or plane to within
-  rounding, because NumPy's matrix product may sum in another order.
+  `surface_points`): a `ContactStates`. The task calls it every control step.
   """
-  global _FALLBACK_LOGGED
-  keypoint_rows = np.asarray(keypoint_rows, dtype=np.int64)
-  surface_rows = np.asarray(surface_rows, dtype=np.int64)
-  if len(surface_rows) != 10 or len(keypoint_rows) < 2:
-    raise ValueError('The contact-state test needs 10 surface rows and at '
-                     'least 2 keypoint rows.')
-  if compiled is None:
-    compiled = COMPILED
-    if _contact is None and not _FALLBACK_LOGGED:
-      logging.warning(
-          'dexdlo_suite._contact is not built (no C compiler when the package '
-          'was installed?): the contact-state test runs in NumPy, about 0.1 '
-          'ms slower per control step. Reinstall with a C compiler to build '
-          'it.')
-      _FALLBACK_LOGGED = True
-  if not compiled:
-    return ContactStates(keypoint_rows, surface_rows, height)
-  if _contact is None:
-    raise RuntimeError('dexdlo_suite._contact is not built.')
-  return functools.partial(_contact.contact_states,
-                           np.concatenate([keypoint_rows, surface_rows]),
-                           float(height))
+  return ContactStates(keypoint_rows, surface_rows, height)
 
 # The ufunc reductions that ndarray.any, .all and .min call, without their
 # Python wrappers (numpy/_core/_methods.py): the same results.
@@ -310,7 +249,7 @@ def _flat(rows):
 
 
 class ContactStates:
-  """`contact_state_test` in NumPy, where the C test is not built.
+  """The contact-state test of `contact_state_test`.
 
   The task gathers every site it reads in one (R, 3) array per control step
   and calls this with it. The result is `contact_states`', computed as

@@ -1,15 +1,10 @@
 """The fast contact-state tests agree with the plain definitions.
 
-`geometry.contact_state_test` (what the task runs every control step: the C
-test of `_contact.c`, or NumPy's `ContactStates`) and `contact_states` must
-give the answers of `is_controlled` / `is_disabled`, and
+`geometry.contact_state_test` (what the task runs every control step,
+`ContactStates`) and `contact_states` must give the answers of `is_controlled` / `is_disabled`, and
 `segment_triangle_intersections` those of a scalar Moller-Trumbore written
 out pair by pair.
 """
-
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -85,20 +80,12 @@ def test_contact_states_rejects_a_wrong_surface_point_count():
     geometry.contact_states(np.zeros((25, 3)), np.zeros((9, 3)))
 
 
-def test_the_compiled_test_is_built():
-  assert geometry.COMPILED, (
-      'dexdlo_suite._contact is not built: reinstall the package (pip '
-      'install -e .) with a C compiler.')
-
-
-@pytest.mark.parametrize('compiled', [True, False])
-def test_contact_state_test_matches_the_definitions(compiled):
-  """Both implementations, with the points in scattered rows of a larger
-  array (as the task's gathered sites are)."""
+def test_contact_state_test_matches_the_definitions():
+  """With the points in scattered rows of a larger array (as the task's
+  gathered sites are)."""
   rng = np.random.default_rng(3)
   order = rng.permutation(40)  # 25 keypoints, 10 surface points, 5 others.
-  test = geometry.contact_state_test(order[:25], order[25:35],
-                                     compiled=compiled)
+  test = geometry.contact_state_test(order[:25], order[25:35])
   seen = set()
   for _ in range(1500):
     keypoints, thumb, index, wrist, base = _random_scene(rng)
@@ -112,80 +99,8 @@ def test_contact_state_test_matches_the_definitions(compiled):
   assert seen == {(False, False), (True, False), (False, True), (True, True)}
 
 
-def test_the_compiled_test_checks_its_arguments():
-  test = geometry.contact_state_test(np.arange(25), np.arange(25, 35),
-                                     compiled=True)
-  points = np.zeros((35, 3))
-  assert test(points) == (False, False)
-  with pytest.raises(ValueError, match='points must be a 2-D array'):
-    test(points.astype(np.float32))
-  with pytest.raises(ValueError, match=r'shape \(R, 3\)'):
-    test(np.zeros((35, 4)))
-  with pytest.raises(IndexError, match='outside the 30 points'):
-    test(np.zeros((30, 3)))
-  with pytest.raises(TypeError, match='C-contiguous'):
-    test(np.zeros((3, 35)).T)
+def test_contact_state_test_checks_its_rows():
   with pytest.raises(ValueError, match='10 surface rows'):
     geometry.contact_state_test(np.arange(25), np.arange(25, 34))
-
-
-@pytest.mark.parametrize('value, compiled', [('numpy', False),
-                                             ('compiled', True),
-                                             ('fortran', None)])
-def test_the_environment_variable_picks_the_test(value, compiled):
-  result = subprocess.run(
-      [sys.executable, '-c',
-       'from dexdlo_suite import geometry; print(geometry.COMPILED)'],
-      env=dict(os.environ, DEXDLO_CONTACT_TEST=value), capture_output=True,
-      text=True, timeout=60)
-  if compiled is None:
-    assert result.returncode != 0
-    assert "DEXDLO_CONTACT_TEST must be one of ('compiled', 'numpy')" in (
-        result.stderr)
-  else:
-    assert result.returncode == 0, result.stderr
-    assert result.stdout.strip() == str(compiled)
-
-
-def test_the_compiled_measurement_computes_the_plain_formulas():
-  measure = geometry.compiled_measure()
-  assert measure is not None
-  rng = np.random.default_rng(4)
-  n, f = 25, 5
-  nsite = 60
-  ids = rng.permutation(nsite)[:n + f + 1 + 10].astype(np.int64)
-  layout = np.array([n, f], np.int64)
-  rows = np.concatenate([np.arange(n), np.arange(n + f + 1, n + f + 11)])
-  for observed in (np.arange(n), np.array([0, 3, 6, 9, 12, 15, 18, 21, 24])):
-    k = len(observed)
-    for _ in range(200):
-      site_xpos = rng.normal(scale=0.2, size=(nsite, 3))
-      sites = np.empty((len(ids), 3))
-      out = np.empty(4 * k + k * f)
-      controlled, disabled, highest, nearest = measure(
-          site_xpos, ids, sites, layout, observed, rows,
-          geometry.DISABLED_SURFACE_HEIGHT, out)
-      np.testing.assert_array_equal(sites, site_xpos[ids])
-      keypoints, tips, palm = sites[:n], sites[n:n + f], sites[n + f]
-      assert (controlled, disabled) == geometry.contact_states(
-          keypoints, sites[n + f + 1:])
-      kp = keypoints[observed]
-      np.testing.assert_array_equal(out[:3 * k], (palm - kp).ravel())
-      np.testing.assert_array_equal(out[3 * k:4 * k],
-                                    np.linalg.norm(palm - kp, axis=-1))
-      np.testing.assert_array_equal(
-          out[4 * k:], np.linalg.norm(tips[None] - kp[:, None],
-                                      axis=-1).ravel())
-      assert highest == keypoints[:, 2].max()
-      assert nearest == np.linalg.norm(keypoints - palm, axis=-1).min()
-  # NaN propagates as in NumPy's reductions.
-  site_xpos[ids[7], 2] = np.nan
-  _, _, highest, nearest = measure(site_xpos, ids, sites, layout, observed,
-                                   rows, 0.15, out)
-  assert np.isnan(highest) and np.isnan(nearest)
-  with pytest.raises(IndexError, match='site id'):
-    measure(site_xpos[:10], ids, sites, layout, observed, rows, 0.15, out)
-  with pytest.raises(ValueError, match='4k \\+ kf'):
-    measure(site_xpos, ids, sites, layout, observed, rows, 0.15, out[:-1])
-  with pytest.raises(IndexError, match='observed keypoint'):
-    measure(site_xpos, ids, sites, layout, observed + 1, rows, 0.15, out)
+  with pytest.raises(ValueError, match='at least 2'):
+    geometry.contact_state_test(np.arange(1), np.arange(1, 11))

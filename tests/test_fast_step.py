@@ -184,22 +184,3 @@ def test_a_time_limit_ends_episodes_as_in_composer():
   fast_run, slow_run = _run(fast, 60), _run(slow, 60)
   _assert_same(fast_run, slow_run)
   assert [r[0] for r in fast_run].count(2) >= 2  # LAST steps.
-
-
-@pytest.mark.parametrize('task, ablations', [
-    ('grab_left', ()), ('end_tip_control', ()), ('pull', ('nine_keypoints',))])
-def test_the_compiled_measurement_gives_numpys_episodes(task, ablations,
-                                                        monkeypatch):
-  """`_contact.c` (the contact states and `_measure`'s gather and distances)
-  against the NumPy code that runs where it is not built."""
-  from dexdlo_suite import geometry  # pylint: disable=g-import-not-at-top
-  kwargs = {'initial_successes': 1000, 'observation_ablations': ablations}
-  compiled = _load(task, True, kwargs)
-  monkeypatch.setattr(geometry, 'COMPILED', False)
-  numpy_test = _load(task, True, kwargs)
-  assert isinstance(numpy_test.task._measurement.contact_states, geometry.ContactStates)
-  assert numpy_test.task._measurement.compiled is None
-  assert compiled.task._measurement.compiled is not None
-  assert compiled.task._measurement.contact_states is None
-  _assert_same(_run(compiled, 150, reset_every=50),
-               _run(numpy_test, 150, reset_every=50))

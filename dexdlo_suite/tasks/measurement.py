@@ -102,21 +102,8 @@ class Measurement:
     self.observes_every_keypoint = len(observed_keypoints) == n
     self.observed_slice = (slice(None) if self.observes_every_keypoint
                            else np.asarray(observed_keypoints))
-    contact_rows = (np.arange(n), np.arange(n + f + 1, n + f + 11))
-    # The compiled measurement (geometry.compiled_measure) and its fixed
-    # arguments, or else NumPy's contact-state test.
-    self.compiled = geometry.compiled_measure()
-    self.contact_states = (geometry.contact_state_test(*contact_rows)
-                           if self.compiled is None else None)
-    self._geometry = (self._geometry_numpy if self.compiled is None
-                      else self._geometry_compiled)
-    self._compiled_arguments = (
-        np.asarray(self._site_ids, np.int64), np.array([n, f], np.int64),
-        np.asarray(observed_keypoints, np.int64),
-        np.concatenate(contact_rows).astype(np.int64),
-        geometry.DISABLED_SURFACE_HEIGHT)
-    k = len(observed_keypoints)
-    self._compiled_out_size = 4 * k + k * f
+    self.contact_states = geometry.contact_state_test(
+        np.arange(n), np.arange(n + f + 1, n + f + 11))
 
   def measure(self, views, goal, goal_distance, noise_fraction,
               random_state=None):
@@ -190,23 +177,9 @@ class Measurement:
         'keypoint_to_goal_vector': goal - measured_x,
     }
 
-  def _geometry_compiled(self, site_xpos):
-    """`_geometry_numpy`'s results, the same numbers, in one call to the
-    compiled code (`geometry.compiled_measure`; tests/test_fast_step.py
-    compares whole episodes)."""
-    ids, layout, observed_rows, rows, height = self._compiled_arguments
-    sites = np.empty((len(ids), 3))
-    out = np.empty(self._compiled_out_size)
-    (controlled, disabled, highest_keypoint,
-     nearest_palm) = self.compiled(
-         site_xpos, ids, sites, layout, observed_rows, rows, height, out)
-    k = len(observed_rows)
-    return (sites, controlled, disabled, out[:3 * k], out[3 * k:4 * k],
-            out[4 * k:], highest_keypoint, nearest_palm)
-
-  def _geometry_numpy(self, site_xpos):
+  def _geometry(self, site_xpos):
     """Gathers every measured site (one gather) and returns them with the
-    contact states, the palm-to-keypoint vectors and distances and the
+    contact states (`geometry.ContactStates`), the palm-to-keypoint vectors and distances and the
     fingertip-keypoint distances (keypoint-major) of the observed
     keypoints, and the two numbers of the drop rules (the highest keypoint's
     z and the nearest keypoint's distance to the palm).
