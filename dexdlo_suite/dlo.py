@@ -29,6 +29,7 @@ randomization range"; the joint damping is ours (the paper gives none).
 
 from dm_control import composer
 from dm_control import mjcf
+from dm_control.composer.observation import observable
 import numpy as np
 
 NUM_KEYPOINTS = 25  # n, paper Sec. "Goal-conditioned DLO Manipulation".
@@ -70,6 +71,18 @@ def _check_shape(num_segments, length, radius):
         'the diameter must be smaller than a segment.')
 
 
+class DLOObservables(composer.Observables):
+  """The DLO's observation: the positions of its observed keypoints
+  ((k, 3), m, world frame; `DLO.observed_keypoints`), true values. Disabled
+  until a task enables it."""
+
+  @composer.observable
+  def keypoint_positions(self):
+    entity = self._entity
+    return observable.MJCFFeature(
+        'xpos', [entity.keypoint_sites[i] for i in entity.observed_keypoints])
+
+
 class DLO(composer.Entity):
   """Chain of capsules on ball joints: a rope or cable."""
 
@@ -84,6 +97,7 @@ class DLO(composer.Entity):
              anchored_end=None,
              self_collision=False,
              rgba=(0.85, 0.55, 0.2, 1.0),
+             observed_keypoints=None,
              name='dlo'):
     """Builds the chain.
 
@@ -99,6 +113,8 @@ class DLO(composer.Entity):
         or 'last' (P_{n-1}'s tip is the pinned root).
       self_collision: whether capsules collide with each other.
       rgba: colour of the capsules.
+      observed_keypoints: indices of the keypoints its observable shows, in
+        order (default: all).
       name: model name.
     """
     if int(num_segments) != num_segments or num_segments < 2:
@@ -117,6 +133,13 @@ class DLO(composer.Entity):
     _check_shape(num_segments, length, radius)
 
     self._num_segments = int(num_segments)
+    observed = (range(self._num_segments) if observed_keypoints is None
+                else observed_keypoints)
+    self._observed_keypoints = tuple(int(i) for i in observed)
+    if not self._observed_keypoints or not all(
+        0 <= i < self._num_segments for i in self._observed_keypoints):
+      raise ValueError(f'observed_keypoints must be indices in [0, '
+                       f'{self._num_segments}), got {observed_keypoints!r}.')
     self._anchored_end = anchored_end
     self._mjcf_root = mjcf.RootElement(model=name)
     # priority: DLO contacts take the DLO's friction (MuJoCo otherwise uses
@@ -285,6 +308,14 @@ class DLO(composer.Entity):
   def keypoint_sites(self):
     """Sites at the capsule centres P_0 .. P_{n-1}."""
     return self._keypoint_sites
+
+  @property
+  def observed_keypoints(self):
+    """Indices of the keypoints `observables.keypoint_positions` shows."""
+    return self._observed_keypoints
+
+  def _build_observables(self):
+    return DLOObservables(self)
 
   @property
   def joints(self):

@@ -22,10 +22,9 @@ Layers, inside out:
    `np.random.RandomState(s)`, which every composer hook draws from: the
    same seed gives the same episode.
 3. `DexDLOEnv` (here): what the policy sees (paper Sec. "DexDLO Framework"):
-   - the observation dict flattened to one float32 vector O_t, observables
-     in the order of the environment's observation spec, keeping only the
-     names in `tasks.observations.OBSERVATION_NAMES` (so an ablation that removes
-     observables shrinks O_t without code changes here);
+   - the observation dict flattened to one float32 vector O_t: the task's
+     `observation_names`, in the paper's table order (so an ablation that
+     removes observables shrinks O_t without code changes here);
    - a 4-frame stack [O_t, O_{t-1}, O_{t-2}, O_{t-3}], newest first (paper:
      "A four-frame stack with {O_t, O_{t-1}, O_{t-2}, O_{t-3}}"); 4 x 393 =
      1572 inputs with the full observation. At reset there is no history:
@@ -46,7 +45,6 @@ import shimmy
 import dexdlo_suite
 from dexdlo_suite import randomization
 from dexdlo_suite import suite
-from dexdlo_suite.tasks import observations
 
 FRAME_STACK = 4  # frames O_t .. O_{t-3} (paper Sec. "DexDLO Framework").
 
@@ -62,14 +60,16 @@ def gym_id(task_name):
 # --- Pure pieces, shared by the Gymnasium env and the dm_env policy. ---
 
 
-def policy_observation_names(observation_spec):
-  """Observables the policy sees, in the spec's order."""
-  names = tuple(k for k in observation_spec
-                if k in observations.OBSERVATION_NAMES)
-  if not names:
-    raise ValueError(
-        f'The observation spec has none of the policy observables '
-        f'{observations.OBSERVATION_NAMES}; it has {tuple(observation_spec)}.')
+def policy_observation_names(dm_env):
+  """The observables the policy sees: the task's `observation_names` (the
+  paper's table order), each of which must be in the observation spec;
+  other observables an environment adds are not seen."""
+  names = tuple(dm_env.task.observation_names)
+  spec = dm_env.observation_spec()
+  missing = [name for name in names if name not in spec]
+  if missing:
+    raise ValueError(f'The observation spec lacks the policy observables '
+                     f'{missing}; it has {tuple(spec)}.')
   return names
 
 
@@ -164,7 +164,7 @@ class DexDLOEnv(gymnasium.Env):
     self._max_episode_steps = (None if max_episode_steps is None
                                else int(max_episode_steps))
     spec = self.dm_env.observation_spec()
-    self._names = policy_observation_names(spec)
+    self._names = policy_observation_names(self.dm_env)
     frame_size = sum(int(np.prod(spec[n].shape)) for n in self._names)
     self._stack = FrameStack(frame_size, int(frame_stack))
     self.observation_space = spaces.Box(
@@ -295,7 +295,7 @@ class DmEnvPolicy:
       frame_stack: as in `DexDLOEnv`.
     """
     spec = dm_env.observation_spec()
-    self._names = policy_observation_names(spec)
+    self._names = policy_observation_names(dm_env)
     self._stack = FrameStack(
         sum(int(np.prod(spec[n].shape)) for n in self._names),
         int(frame_stack))

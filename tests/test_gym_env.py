@@ -3,6 +3,7 @@ seeding, registration and the Gymnasium / SB3 environment checkers."""
 
 import dataclasses
 import json
+import types
 import warnings
 
 import gymnasium
@@ -16,9 +17,10 @@ from dexdlo_suite import suite
 from dexdlo_suite.tasks import observations
 
 
-def _flat(observation):
-  return np.concatenate([np.asarray(observation[n], np.float32).ravel()
-                         for n in observations.OBSERVATION_NAMES])
+def _flat(task, observation):
+  """`observation` flattened in the paper's table order, as float32."""
+  return np.concatenate([np.asarray(value, np.float32).ravel() for value in
+                         observations.by_name(task, observation).values()])
 
 
 def _deterministic_actions(seed, count):
@@ -45,20 +47,28 @@ def test_observation_equals_flattened_composer_observation(env):
   assert observation.shape == (gym_env.FRAME_STACK * frame_size,)
   assert observation.dtype == np.float32
   np.testing.assert_array_equal(observation[:frame_size],
-                                _flat(timestep.observation))
+                                _flat(composer_env.task, timestep.observation))
   for action in _deterministic_actions(0, 5):
     observation, *_ = env.step(action)
     timestep = composer_env.step(env.to_native_action(action))
     np.testing.assert_array_equal(observation[:frame_size],
-                                  _flat(timestep.observation))
+                                  _flat(composer_env.task, timestep.observation))
 
 
-def test_observation_names_follow_spec_order_filtered():
-  spec = {'previous_action': None, 'extra': None, 'goal_position': None}
-  assert gym_env.policy_observation_names(spec) == ('previous_action',
-                                                    'goal_position')
-  with pytest.raises(ValueError, match='none of the policy observables'):
-    gym_env.policy_observation_names({'extra': None})
+def test_the_policy_sees_the_tasks_observations_in_the_papers_order():
+  composer_env = suite.load('dexdlo', 'grab_right')
+  task = composer_env.task
+  assert gym_env.policy_observation_names(composer_env) == tuple(
+      observations.observation_key(task, name)
+      for name in observations.OBSERVATION_NAMES)
+  assert gym_env.policy_observation_names(composer_env)[:3] == (
+      'shadow_hand/joint_positions', 'shadow_hand/joint_velocities',
+      'dlo/keypoint_positions')
+  lacking = types.SimpleNamespace(
+      task=types.SimpleNamespace(observation_names=('a', 'b')),
+      observation_spec=lambda: {'a': None, 'extra': None})
+  with pytest.raises(ValueError, match=r"lacks the policy observables \['b'\]"):
+    gym_env.policy_observation_names(lacking)
 
 
 def test_frame_stack_is_newest_first_and_starts_with_copies(env):

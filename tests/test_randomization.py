@@ -309,7 +309,8 @@ def test_randomize_false_and_below_ten_are_the_plain_task():
   def episode(**kwargs):
     env = _load('end_tip_control', seed=3, **kwargs)
     steps = [env.reset()] + [env.step(a) for a in actions]
-    return env, [s.observation for s in steps]
+    return env, [observations.by_name(env.task, s.observation)
+                 for s in steps]
 
   plain_env, plain = episode(randomize=False, initial_successes=1000)
   assert plain_env.task.dlo_parameters.length == dlo_module.LENGTH
@@ -344,16 +345,18 @@ def test_noise_reaches_what_the_policy_sees_only():
   assert task.noise_fraction == 1.0
   errors = {name: [] for name in rnd.OBSERVATION_NOISE_SIGMA}
   action = np.full(20, 0.05)
+  hand = physics.bind(task.hand.joints)
   for _ in range(25):
     state = task.step_state
     truth = {
-        'hand_joint_positions': physics.data.qpos[task._measurement.hand_qpos_ids],  # pylint: disable=protected-access
-        'hand_joint_velocities': physics.data.qvel[task._measurement.hand_dof_ids],  # pylint: disable=protected-access
-        'dlo_keypoint_positions': state.keypoints.ravel(),
-        'fingertip_positions': state.fingertips.ravel(),
+        'hand_joint_positions': hand.qpos,
+        'hand_joint_velocities': hand.qvel,
+        'dlo_keypoint_positions': state.keypoints,
+        'fingertip_positions': state.fingertips,
     }
+    observed = observations.by_name(task, step.observation)
     for name in errors:
-      errors[name].append(step.observation[name] - truth[name])
+      errors[name].append((observed[name] - truth[name]).ravel())
     # Noise-free: the reward and success use the true state.
     np.testing.assert_array_equal(state.keypoints,
                                   task.step_keypoints(physics))
@@ -367,7 +370,7 @@ def test_noise_reaches_what_the_policy_sees_only():
     assert np.std(np.concatenate(errors[name])) == pytest.approx(sigma,
                                                                  rel=0.25)
   # Action noise: the executed target is the action plus N(0, 0.1^2).
-  executed = step.observation['previous_action']
+  executed = observations.by_name(task, step.observation)['previous_action']
   assert 0.03 < np.std(executed - action) < 0.2
 
 
@@ -384,7 +387,7 @@ def test_derived_observations_come_from_the_noisy_ones(task_name):
   task = env.task
   for _ in range(3):
     step = env.step(np.full(20, 0.05))
-  obs = step.observation
+  obs = observations.by_name(task, step.observation)
   truth = task.step_state
   keypoints = obs['dlo_keypoint_positions'].reshape(-1, 3)
   fingertips = obs['fingertip_positions'].reshape(-1, 3)
@@ -416,12 +419,10 @@ def test_derived_observations_come_from_the_noisy_ones(task_name):
 def test_no_noise_below_ten_successes():
   env = _load(initial_successes=9)
   env.reset()
-  step = env.step(np.full(20, 0.05))
-  np.testing.assert_array_equal(step.observation['previous_action'],
-                                np.full(20, 0.05))
-  np.testing.assert_array_equal(
-      step.observation['dlo_keypoint_positions'],
-      env.task.step_state.keypoints.ravel())
+  obs = observations.by_name(env.task, env.step(np.full(20, 0.05)).observation)
+  np.testing.assert_array_equal(obs['previous_action'], np.full(20, 0.05))
+  np.testing.assert_array_equal(obs['dlo_keypoint_positions'],
+                                env.task.step_state.keypoints)
 
 
 def test_plain_composer_environment_refuses_an_uncompiled_change():
@@ -453,9 +454,9 @@ def test_pull_weight_follows_the_curriculum():
 
 def test_observation_ablations_change_exactly_their_observables():
   full = _load(seed=1)
-  full_step = full.reset()
-  full_sizes = {k: int(np.prod(v.shape))
-                for k, v in full.observation_spec().items()}
+  full_step = observations.by_name(full.task, full.reset().observation)
+  full_sizes = {k: int(np.prod(v.shape)) for k, v in observations.by_name(
+      full.task, full.observation_spec()).items()}
   assert _obs_size(full) == FULL_OBSERVATION_SIZE
   expected_fewer = {('no_palm',): 103, ('no_joint_velocities',): 24,
                     ('nine_keypoints',): 192}
@@ -463,31 +464,33 @@ def test_observation_ablations_change_exactly_their_observables():
     env = _load(seed=1, observation_ablations=ablations)
     assert _obs_size(env) == FULL_OBSERVATION_SIZE - fewer, ablations
     step = env.reset()
-    assert tuple(step.observation) == env.task.observation_names
-    for name, value in step.observation.items():
+    assert set(step.observation) == set(env.task.observation_names)
+    for name, value in observations.by_name(env.task,
+                                            step.observation).items():
       if ablations == ('nine_keypoints',) and name in (
           'dlo_keypoint_positions', 'dlo_to_palm_vectors',
           'dlo_to_palm_distances', 'dlo_to_fingertip_distances'):
         continue
-      np.testing.assert_array_equal(value, full_step.observation[name])
+      np.testing.assert_array_equal(value, full_step[name])
   nine = _load(seed=1, observation_ablations='nine_keypoints')
-  step = nine.reset()
+  step = observations.by_name(nine.task, nine.reset().observation)
   assert nine.task.observed_keypoints == (0, 3, 6, 9, 12, 15, 18, 21, 24)
   index = list(nine.task.observed_keypoints)
   np.testing.assert_array_equal(
-      step.observation['dlo_keypoint_positions'].reshape(-1, 3),
-      full_step.observation['dlo_keypoint_positions'].reshape(-1, 3)[index])
+      step['dlo_keypoint_positions'].reshape(-1, 3),
+      full_step['dlo_keypoint_positions'].reshape(-1, 3)[index])
   np.testing.assert_array_equal(
-      step.observation['dlo_to_fingertip_distances'].reshape(9, 5),
-      full_step.observation['dlo_to_fingertip_distances'].reshape(25, 5)[
+      step['dlo_to_fingertip_distances'].reshape(9, 5),
+      full_step['dlo_to_fingertip_distances'].reshape(25, 5)[
           index])
   np.testing.assert_array_equal(
-      step.observation['dlo_to_palm_distances'],
-      full_step.observation['dlo_to_palm_distances'][index])
+      step['dlo_to_palm_distances'],
+      full_step['dlo_to_palm_distances'][index])
   # The reward still uses every keypoint (X = P_2 is not observed).
   assert 2 not in index and len(nine.task.step_state.keypoints) == 25
   everything = _load(observation_ablations=observations.OBSERVATION_ABLATIONS)
-  names = set(everything.observation_spec())
+  names = set(observations.by_name(everything.task,
+                                   everything.observation_spec()))
   assert names == set(observations.OBSERVATION_NAMES) - {
       'palm_position', 'dlo_to_palm_vectors', 'dlo_to_palm_distances',
       'hand_joint_velocities'}

@@ -12,6 +12,7 @@ import pytest
 
 from dexdlo_suite import suite
 from dexdlo_suite.tasks import actions
+from dexdlo_suite.tasks import observations
 
 TASKS = suite.TASK_NAMES
 
@@ -164,14 +165,16 @@ _FRESH_PROCESS = r'''
 import json, sys
 import numpy as np
 from dexdlo_suite import suite
+from dexdlo_suite.tasks import observations
 env = suite.load('dexdlo', sys.argv[1], task_kwargs={'initial_successes': 50},
                  environment_kwargs={'random_state': 11})
+key = observations.observation_key(env.task, 'dlo_keypoint_positions')
 rng = np.random.default_rng(2)
 spec = env.action_spec()
-obs = [env.reset().observation['dlo_keypoint_positions'].tolist()]
+obs = [env.reset().observation[key].tolist()]
 for _ in range(30):
   obs.append(env.step(rng.uniform(spec.minimum, spec.maximum))
-             .observation['dlo_keypoint_positions'].tolist())
+             .observation[key].tolist())
 print(json.dumps(obs))
 '''
 
@@ -184,8 +187,8 @@ def test_same_seed_same_episode_in_a_fresh_process(task):
   assert runs[0] == runs[1]
   env = suite.load('dexdlo', task, task_kwargs={'initial_successes': 50},
                    environment_kwargs={'random_state': 11})
-  assert np.array_equal(env.reset().observation['dlo_keypoint_positions'],
-                        np.array(runs[0][0]))
+  key = observations.observation_key(env.task, 'dlo_keypoint_positions')
+  assert np.array_equal(env.reset().observation[key], np.array(runs[0][0]))
 
 
 def test_same_seed_same_episode_in_a_subprocvecenv_worker():

@@ -73,8 +73,10 @@ class TestEveryTask:
 
   def test_observation_spec_is_the_papers_table(self, env):
     spec = env.observation_spec()
-    assert tuple(spec) == observations.OBSERVATION_NAMES
-    assert {k: int(np.prod(v.shape)) for k, v in spec.items()} == PAPER_SIZES
+    assert set(spec) == set(env.task.observation_names)
+    named = observations.by_name(env.task, spec)
+    assert tuple(named) == observations.OBSERVATION_NAMES
+    assert {k: int(np.prod(v.shape)) for k, v in named.items()} == PAPER_SIZES
     assert sum(int(np.prod(v.shape)) for v in spec.values()) == 393
 
   def test_observations_match_spec_and_do_not_share_memory(self, env):
@@ -108,7 +110,8 @@ class TestEveryTask:
   def test_observations_describe_the_state(self, env):
     env.reset()
     step = env.step(_random_actions(env, 1)[0])
-    task, obs = env.task, step.observation
+    task = env.task
+    obs = observations.by_name(task, step.observation)
     keypoints = obs['dlo_keypoint_positions'].reshape(25, 3)
     np.testing.assert_array_equal(
         keypoints, env.physics.bind(task.dlo.keypoint_sites).xpos)
@@ -163,7 +166,7 @@ def test_different_seeds_differ_once_the_curriculum_randomizes(task):
   initial = []
   for seed in (1, 2):
     env = _load(task, seed=seed, initial_successes=100)
-    initial.append(env.reset().observation)
+    initial.append(observations.by_name(env.task, env.reset().observation))
   assert not np.allclose(initial[0]['dlo_keypoint_positions'],
                          initial[1]['dlo_keypoint_positions'])
 
@@ -375,9 +378,8 @@ class TestTaskDefinitions:
 
   def test_grab_goal_is_the_palm(self):
     env = _load('grab_right')
-    step = env.reset()
-    np.testing.assert_array_equal(step.observation['goal_position'],
-                                  step.observation['palm_position'])
+    obs = observations.by_name(env.task, env.reset().observation)
+    np.testing.assert_array_equal(obs['goal_position'], obs['palm_position'])
 
   def test_end_tip_goals_lie_in_the_ball(self):
     env = _load('end_tip_control', seed=3)

@@ -18,13 +18,39 @@ in `actuators` order) and these sites:
 `right_side_direction` and `finger_direction` are world-frame unit vectors
 with the hand at its default pose: toward the hand's right-hand side, and
 along the fingers (palm to fingertips).
+
+Every hand has the observables of `HandObservables`.
 """
 
 import abc
 
 from dm_control import composer
+from dm_control.composer.observation import observable
 
 CHAIN_POINTS = 4  # points per thumb and index chain (6 triangles between).
+
+
+class HandObservables(composer.Observables):
+  """The hand's observations (paper Table "Observation Space"), true
+  values, world frame: joint positions (rad) and velocities (rad/s) of
+  `joints`, the fingertip positions ((5, 3), m, thumb first) and the palm
+  position (m). Disabled until a task enables them."""
+
+  @composer.observable
+  def joint_positions(self):
+    return observable.MJCFFeature('qpos', self._entity.joints)
+
+  @composer.observable
+  def joint_velocities(self):
+    return observable.MJCFFeature('qvel', self._entity.joints)
+
+  @composer.observable
+  def fingertip_positions(self):
+    return observable.MJCFFeature('xpos', self._entity.fingertip_sites)
+
+  @composer.observable
+  def palm_position(self):
+    return observable.MJCFFeature('xpos', self._entity.palm_site)
 
 
 class Hand(composer.Entity, abc.ABC):
@@ -32,6 +58,9 @@ class Hand(composer.Entity, abc.ABC):
 
   right_side_direction = None  # np.ndarray (3,), set by each hand.
   finger_direction = None  # np.ndarray (3,), set by each hand.
+
+  def _build_observables(self):
+    return HandObservables(self)
 
   @property
   @abc.abstractmethod

@@ -98,9 +98,12 @@ class DLOGoalTask(composer.Task):
     self._arena = arena_module.DLOArena(floor_height=config.floor_height)
     self._hand = shadow_hand.ShadowHand() if hand is None else hand
     self._arena.attach(self._hand)
+    self._observed_keypoints = observations.observed_keypoints(
+        dlo_module.NUM_KEYPOINTS, self._observation_ablations)
     self._dlo = dlo_module.DLO(
         stiffness=dlo_module.STIFFNESS[config.stiffness_type],
-        anchored_end=config.anchored_end)
+        anchored_end=config.anchored_end,
+        observed_keypoints=self._observed_keypoints)
     self._dlo_parameters = randomization.DLOParameters(
         radius=self._dlo.radius, length=self._dlo.length,
         mass=self._dlo.mass, friction=dlo_module.FRICTION,
@@ -109,8 +112,6 @@ class DLOGoalTask(composer.Task):
     self._noise_fraction = 0.0
     self._episode_drawn = False
     self._hand_offset = np.zeros(3)
-    self._observed_keypoints = observations.observed_keypoints(
-        self._dlo.num_segments, self._observation_ablations)
     if config.anchored_end is None:
       self._anchor = None
       self._arena.add_free_entity(self._dlo)
@@ -186,7 +187,7 @@ class DLOGoalTask(composer.Task):
     return self._config
 
   @property
-  def observables(self):
+  def task_observables(self):
     return self._task_observables
 
   @property
@@ -264,8 +265,11 @@ class DLOGoalTask(composer.Task):
 
   @property
   def observation_names(self):
-    """The enabled observables, in the paper's table order."""
-    return tuple(self._task_observables)
+    """The enabled observations' keys in the observation dict, in the
+    paper's table order (`observations.observation_key`): what the policy
+    sees, in this order."""
+    return tuple(observations.observation_key(self, name) for name in
+                 observations.enabled_names(self._observation_ablations))
 
   @property
   def observed_keypoints(self):

@@ -19,8 +19,8 @@ from dexdlo_suite import randomization
 @dataclasses.dataclass
 class StepState:
   """What the last control step measured: the true state, which the reward
-  reads (`rewards.step_outcome`), and the observation values, as a robot
-  would see them, which the observables return."""
+  reads (`rewards.step_outcome`), and what a robot would see: the noise its
+  raw measurements get and the task's observations derived from them."""
   hand_qpos: np.ndarray
   hand_qvel: np.ndarray
   keypoints: np.ndarray
@@ -31,9 +31,12 @@ class StepState:
   disabled: bool
   highest_keypoint: float  # z, m (the floor drop rule).
   nearest_palm: float  # nearest keypoint to the palm, m (the palm rule).
-  # Observable name -> value; fresh arrays each step.
+  # The task's observables' values, name -> value; fresh arrays each step.
   observation: Dict[str, np.ndarray] = dataclasses.field(
       default_factory=dict)
+  # The noise of the raw measurements (the hand's and the DLO's observables,
+  # observed keypoints only), name -> array; empty without noise.
+  noise: Dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,13 +110,14 @@ class Measurement:
 
   def measure(self, views, goal, goal_distance, noise_fraction,
               random_state=None):
-    """The `StepState` of now, every observable's value included (fresh
-    arrays each step, which the observables return and composer copies).
+    """The `StepState` of now, the task's observation values included
+    (fresh arrays each step, which the observables return and composer
+    copies).
 
     The state (reward, success, failure) is the true one. The observation
     is what a robot would see: when `noise_fraction` > 0 and a
     `random_state` is given, the raw measurements of the paper's noise table
-    get their Gaussian noise (`noisy_measurements`), and every observation
+    get their Gaussian noise (`measurement_noise`), and every observation
     derived from keypoints and fingertips is computed from those noisy
     values (`observations`).
 
@@ -140,35 +144,30 @@ class Measurement:
         disabled=disabled,
         highest_keypoint=highest_keypoint,
         nearest_palm=nearest_palm)
-    noisy = noisy_measurements(state, noise_fraction, random_state)
-    if noisy is None:  # The derived values `_geometry` computed.
-      measured = (state.hand_qpos, state.hand_qvel, keypoints,
-                  state.fingertips)
+    noise = measurement_noise(state, noise_fraction, random_state)
+    if noise is None:  # The derived values `_geometry` computed.
+      measured_keypoints = keypoints
       derived = (palm_vectors, palm_distances, fingertip_distances)
     else:
-      measured = noisy
+      measured_keypoints = keypoints + noise['dlo_keypoint_positions']
       derived = geometry.hand_keypoint_observations(
-          noisy[2][self.observed_slice], noisy[3], state.palm)
-    state.observation = self.observations(state.palm, goal, goal_distance,
-                                          *measured, *derived)
+          measured_keypoints[self.observed_slice],
+          state.fingertips + noise['fingertip_positions'], state.palm)
+      noise['dlo_keypoint_positions'] = noise['dlo_keypoint_positions'][
+          self.observed_slice]
+      state.noise = noise
+    state.observation = self.observations(goal, goal_distance,
+                                          measured_keypoints, *derived)
     return state
 
-  def observations(self, palm, goal, goal_distance, hand_qpos, hand_qvel,
-                   keypoints, fingertips, palm_vectors, palm_distances,
-                   fingertip_distances):
-    """The observation values from measured joint positions and
-    velocities, keypoints (n, 3) and fingertips (5, 3), and the DLO-to-hand
-    observations derived from them (`geometry.hand_keypoint_observations`
-    of the observed keypoints); X's distance and vector to G are computed
-    from `keypoints` too. The palm and G are exact (the paper gives them no
-    noise)."""
+  def observations(self, goal, goal_distance, keypoints, palm_vectors,
+                   palm_distances, fingertip_distances):
+    """The task's observation values: the DLO-to-hand observations
+    (`geometry.hand_keypoint_observations` of the measured keypoints and
+    fingertips), and X's distance and vector to G from the measured
+    `keypoints` (n, 3). G is exact (the paper gives it no noise)."""
     measured_x = keypoints[self.controlled_keypoint]
     return {
-        'hand_joint_positions': hand_qpos,
-        'hand_joint_velocities': hand_qvel,
-        'dlo_keypoint_positions': keypoints[self.observed_slice].ravel(),
-        'fingertip_positions': fingertips.ravel(),
-        'palm_position': palm,
         'dlo_to_palm_vectors': palm_vectors,
         'dlo_to_palm_distances': palm_distances,
         'dlo_to_fingertip_distances': fingertip_distances,
@@ -209,17 +208,19 @@ class Measurement:
             fingertip_distances, highest_keypoint, nearest_palm)
 
 
-def noisy_measurements(state, noise_fraction, random_state):
-  """(joint positions, joint velocities, keypoints, fingertips) of `state`
-  with the episode's Gaussian noise (paper Table "Std of Gaussian Noise",
-  scaled by `noise_fraction`), drawn in that order from `random_state`;
-  None when the episode has no noise (nothing is drawn then)."""
+def measurement_noise(state, noise_fraction, random_state):
+  """The Gaussian noise of the joint positions, joint velocities,
+  keypoints (all of them) and fingertips of `state` (paper Table "Std of
+  Gaussian Noise", scaled by `noise_fraction`), drawn in that order from
+  `random_state`, name -> array of the value's shape; None when the episode
+  has no noise (nothing is drawn then)."""
   if noise_fraction == 0.0 or random_state is None:
     return None
   sigma = randomization.OBSERVATION_NOISE_SIGMA
-  noisy = lambda value, name: value + random_state.normal(
-      0.0, sigma[name] * noise_fraction, size=value.shape)
-  return (noisy(state.hand_qpos, 'hand_joint_positions'),
-          noisy(state.hand_qvel, 'hand_joint_velocities'),
-          noisy(state.keypoints, 'dlo_keypoint_positions'),
-          noisy(state.fingertips, 'fingertip_positions'))
+  values = (('hand_joint_positions', state.hand_qpos),
+            ('hand_joint_velocities', state.hand_qvel),
+            ('dlo_keypoint_positions', state.keypoints),
+            ('fingertip_positions', state.fingertips))
+  return {name: random_state.normal(0.0, sigma[name] * noise_fraction,
+                                    size=value.shape)
+          for name, value in values}
