@@ -211,6 +211,65 @@ def _check_positive_range(name, value_range):
 PAPER_RANGES = Ranges()
 
 
+class Randomizer:
+  """A task's success-driven randomization (paper Sec. "Experiment Setup"):
+  the curriculum's success count and what the current episode drew from it.
+
+  Args:
+    stiffness_type: the DLO's type (a key of `dlo.STIFFNESS`).
+    default_dlo: the `DLOParameters` of an episode without randomization.
+    randomize: False turns all randomization and noise off.
+    initial_successes: the success count the curriculum starts from.
+    ranges: a `Ranges`; default the paper's tables.
+
+  Raises:
+    ValueError: a negative or non-integer success count, or `ranges` that
+      are not a `Ranges`.
+  """
+
+  def __init__(self, stiffness_type, default_dlo, randomize=True,
+               initial_successes=0, ranges=None):
+    self.randomize = bool(randomize)
+    try:
+      self.curriculum = CurriculumState(initial_successes)
+    except ValueError as error:
+      raise ValueError(f'initial_successes: {error}') from None
+    self.ranges = PAPER_RANGES if ranges is None else ranges
+    if not isinstance(self.ranges, Ranges):
+      raise ValueError(f'ranges must be a randomization.Ranges, got '
+                       f'{type(ranges).__name__}.')
+    self._stiffness_type = stiffness_type
+    self.range_fraction = 0.0  # of the full ranges, this episode.
+    self.noise_fraction = 0.0  # of the table's sigma, this episode.
+    self.dlo = default_dlo  # this episode's DLOParameters.
+    self.drawn = False  # whether `draw` ran for the coming episode.
+
+  def draw(self, random_state):
+    """Draws the next episode: its range and noise fractions from the
+    success count, and its DLO."""
+    successes = self.curriculum.successes
+    self.range_fraction = (range_fraction(successes) if self.randomize
+                           else 0.0)
+    self.noise_fraction = (noise_fraction(successes) if self.randomize
+                           else 0.0)
+    if self.randomize:
+      self.dlo = self.ranges.sample_dlo(random_state, self.range_fraction,
+                                        self._stiffness_type)
+    self.drawn = True
+
+  def hand_base_offset(self, random_state):
+    """Offset of the hand base from its default (the origin), m: each axis
+    uniform in the episode's share of the table's range."""
+    return np.asarray(self.ranges.hand_base_offset.sample(
+        random_state, self.range_fraction, size=3), float)
+
+  def dlo_joint_rotations(self, random_state, num_joints):
+    """Initial rotation vectors (rad) of the DLO's ball joints: each
+    component uniform in the episode's share of the table's range."""
+    return np.asarray(self.ranges.dlo_joint_angle.sample(
+        random_state, self.range_fraction, size=(num_joints, 3)), float)
+
+
 @dataclasses.dataclass
 class CurriculumState:
   """The curriculum's state: how many episodes ended in success.

@@ -86,15 +86,6 @@ class DLOGoalTask(composer.Task):
     self._reach_gating = 'no_controlled_gating' not in reward_ablations
     self._disabled_terms = 'no_disabled' not in reward_ablations
     self._reward_ablations = reward_ablations
-    self._randomize = bool(randomize)
-    try:
-      self._curriculum = randomization.CurriculumState(initial_successes)
-    except ValueError as error:
-      raise ValueError(f'initial_successes: {error}') from None
-    self._ranges = randomization.PAPER_RANGES if ranges is None else ranges
-    if not isinstance(self._ranges, randomization.Ranges):
-      raise ValueError(f'ranges must be a randomization.Ranges, got '
-                       f'{type(ranges).__name__}.')
     self._arena = arena_module.DLOArena(floor_height=config.floor_height)
     self._hand = shadow_hand.ShadowHand() if hand is None else hand
     self._arena.attach(self._hand)
@@ -104,13 +95,12 @@ class DLOGoalTask(composer.Task):
         stiffness=dlo_module.STIFFNESS[config.stiffness_type],
         anchored_end=config.anchored_end,
         observed_keypoints=self._observed_keypoints)
-    self._dlo_parameters = randomization.DLOParameters(
-        radius=self._dlo.radius, length=self._dlo.length,
-        mass=self._dlo.mass, friction=dlo_module.FRICTION,
-        stiffness=dlo_module.STIFFNESS[config.stiffness_type])
-    self._range_fraction = 0.0
-    self._noise_fraction = 0.0
-    self._episode_drawn = False
+    self._randomizer = randomization.Randomizer(
+        config.stiffness_type, randomization.DLOParameters(
+            radius=self._dlo.radius, length=self._dlo.length,
+            mass=self._dlo.mass, friction=dlo_module.FRICTION,
+            stiffness=dlo_module.STIFFNESS[config.stiffness_type]),
+        randomize, initial_successes, ranges)
     self._hand_offset = np.zeros(3)
     if config.anchored_end is None:
       self._anchor = None
@@ -210,12 +200,12 @@ class DLOGoalTask(composer.Task):
 
   @property
   def randomize(self):
-    return self._randomize
+    return self._randomizer.randomize
 
   @property
   def curriculum_state(self):
     """A copy of the curriculum's `randomization.CurriculumState`."""
-    return randomization.CurriculumState(self._curriculum.successes)
+    return randomization.CurriculumState(self.successes)
 
   @curriculum_state.setter
   def curriculum_state(self, state):
@@ -223,32 +213,33 @@ class DLOGoalTask(composer.Task):
     if not isinstance(state, randomization.CurriculumState):
       raise ValueError(f'curriculum_state must be a '
                        f'randomization.CurriculumState, got {state!r}.')
-    self._curriculum = randomization.CurriculumState(state.successes)
+    self._randomizer.curriculum = randomization.CurriculumState(
+        state.successes)
 
   @property
   def successes(self):
     """Episodes of this task that ended in success (plus
     `initial_successes`)."""
-    return self._curriculum.successes
+    return self._randomizer.curriculum.successes
 
   @property
   def range_fraction(self):
     """Fraction of the full ranges the current episode was drawn from."""
-    return self._range_fraction
+    return self._randomizer.range_fraction
 
   @property
   def noise_fraction(self):
     """Fraction of the table's noise sigma in the current episode."""
-    return self._noise_fraction
+    return self._randomizer.noise_fraction
 
   @property
   def ranges(self):
-    return self._ranges
+    return self._randomizer.ranges
 
   @property
   def dlo_parameters(self):
     """The `randomization.DLOParameters` of the current episode."""
-    return self._dlo_parameters
+    return self._randomizer.dlo
 
   @property
   def hand_base_offset(self):
@@ -333,41 +324,21 @@ class DLOGoalTask(composer.Task):
   # --- Episode initialisation. ---
 
   def _hand_base_offset(self, random_state):
-    """Offset of the hand base from its default (the origin), m: each axis
-    uniform in the curriculum's share of +-0.04 m."""
-    return np.asarray(self._ranges.hand_base_offset.sample(
-        random_state, self._range_fraction, size=3), float)
-
-  def _dlo_joint_rotations(self, random_state, num_joints):
-    """Initial rotation vectors (rad) of the DLO's ball joints: each
-    component uniform in the curriculum's share of +-0.02 rad."""
-    return np.asarray(self._ranges.dlo_joint_angle.sample(
-        random_state, self._range_fraction, size=(num_joints, 3)), float)
-
-  def _draw_episode(self, random_state):
-    """Sets this episode's range and noise fractions from the success
-    count, and draws its DLO."""
-    successes = self._curriculum.successes
-    self._range_fraction = (randomization.range_fraction(successes)
-                            if self._randomize else 0.0)
-    self._noise_fraction = (randomization.noise_fraction(successes)
-                            if self._randomize else 0.0)
-    if self._randomize:
-      self._dlo_parameters = self._ranges.sample_dlo(
-          random_state, self._range_fraction, self._config.stiffness_type)
-    self._episode_drawn = True
+    """Offset of the hand base from its default this episode, m."""
+    return self._randomizer.hand_base_offset(random_state)
 
   def initialize_episode_mjcf(self, random_state):
-    self._draw_episode(random_state)
-    parameters = self._dlo_parameters
+    self._randomizer.draw(random_state)
+    parameters = self._randomizer.dlo
     self._dlo.set_dimensions(length=parameters.length,
                              radius=parameters.radius, mass=parameters.mass)
 
   def initialize_episode(self, physics, random_state):
-    if not self._episode_drawn:
+    randomizer = self._randomizer
+    if not randomizer.drawn:
       # An environment that skipped `initialize_episode_mjcf` this episode.
-      self._draw_episode(random_state)
-      parameters = self._dlo_parameters
+      randomizer.draw(random_state)
+      parameters = randomizer.dlo
       if (parameters.length, parameters.radius,
           parameters.mass) != self._compiled_dimensions:
         raise RuntimeError(
@@ -375,14 +346,13 @@ class DLOGoalTask(composer.Task):
             'a recompile: use dexdlo_suite.suite.load (or '
             'dexdlo_suite.environment.Environment), which calls '
             'initialize_episode_mjcf and recompiles when the model changed.')
-    self._episode_drawn = False
-    if self._randomize:
+    randomizer.drawn = False
+    if randomizer.randomize:
       physics.model.jnt_stiffness[self._dlo_joint_ids] = (
-          self._dlo_parameters.stiffness)
+          randomizer.dlo.stiffness)
       physics.model.geom_friction[self._dlo_geom_ids, 0] = (
-          self._dlo_parameters.friction)
-    self._hand_offset = np.asarray(self._hand_base_offset(random_state),
-                                   float)
+          randomizer.dlo.friction)
+    self._hand_offset = self._hand_base_offset(random_state)
     self._place_hand(physics, self._hand_offset)
     self._place_dlo(physics, random_state)
     self._initialize_props(physics, random_state)
@@ -418,8 +388,8 @@ class DLOGoalTask(composer.Task):
         self._dlo.segment_length, self._hand.right_side_direction)
 
   def _place_dlo(self, physics, random_state):
-    rotations = self._dlo_joint_rotations(random_state,
-                                          len(self._dlo.joints))
+    rotations = self._randomizer.dlo_joint_rotations(
+        random_state, len(self._dlo.joints))
     placement.place_dlo(physics, self._dlo, self._anchor,
                         self.dlo_start_tip(),
                         self._hand.right_side_direction, rotations)
@@ -431,7 +401,8 @@ class DLOGoalTask(composer.Task):
     # The warning counters before the step (`divergence.cause`).
     self._warning_bytes = divergence.warning_snapshot(
         self._data_views(physics))
-    action_noise = randomization.ACTION_NOISE_SIGMA * self._noise_fraction
+    action_noise = (randomization.ACTION_NOISE_SIGMA
+                    * self._randomizer.noise_fraction)
     if action_noise > 0:
       target = target + random_state.normal(0.0, action_noise,
                                             size=target.shape)
@@ -450,7 +421,7 @@ class DLOGoalTask(composer.Task):
         previous, self._step_state, status, self._config,
         gated=self._reach_gating, disabled_terms=self._disabled_terms)
     if self._status.success and not status.success:
-      self._curriculum.successes += 1
+      self._randomizer.curriculum.successes += 1
 
   def _data_views(self, physics):
     """The arrays of physics.data that every step reads, looked up once
@@ -462,7 +433,7 @@ class DLOGoalTask(composer.Task):
     """The `measurement.StepState` of now, with this episode's noise."""
     return self._measurement.measure(
         self._data_views(physics), self._goal, self.goal_distance,
-        self._noise_fraction, random_state)
+        self._randomizer.noise_fraction, random_state)
 
   def get_reward(self, physics):
     del physics
