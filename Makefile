@@ -14,7 +14,7 @@ DEMO_DIR ?= runs/demo
 
 .PHONY: setup test test-long demo benchmark train results clean
 
-$(VENV)/.installed: setup.py
+$(VENV)/.installed: setup.py dexdlo_suite/_contact.c
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	# CPU torch first: a later unpinned resolution would pull CUDA.

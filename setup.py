@@ -5,6 +5,11 @@ why): MuJoCo results are bit-for-bit reproducible only on one version.
 torch is pinned to 2.13.0: on the build machine this resolves to a local CPU
 wheel; an unpinned torch pulls a multi-GB CUDA build.
 
+`dexdlo_suite._contact` is the contact-state test in C (geometry.py). It is
+optional: without a C compiler the install goes on and the test runs as its
+NumPy definition (the same answers, slower, and a warning).
+-ffp-contract=off: no fused multiply-adds, so every platform rounds alike.
+
 The binaries in agents/ are installed as the package `dexdlo_suite_agents`
 (a name that cannot collide with another project's `agents`) and as console
 scripts; in a checkout, `python -m agents.train` etc. run the same code.
@@ -44,6 +49,9 @@ setuptools.setup(
         for script, module in CONSOLE_SCRIPTS.items()]},
     package_data={'dexdlo_suite.assets': ['*.xml', 'policies/*.npz',
                                           'policies/*.json']},
+    ext_modules=[setuptools.Extension(
+        'dexdlo_suite._contact', sources=['dexdlo_suite/_contact.c'],
+        extra_compile_args=['-O2', '-ffp-contract=off'], optional=True)],
     python_requires='>=3.10',
     install_requires=[
         'absl-py>=2.1',

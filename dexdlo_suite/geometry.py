@@ -38,6 +38,10 @@ resting on the palm or the fingers, or held in front of the thumb, crosses
 neither.
 """
 
+import functools
+import logging
+import os
+
 import numpy as np
 
 
@@ -178,24 +182,30 @@ def hand_keypoint_observations(keypoints, fingertips, palm):
   return to_hand[f].ravel(), distances[f], distances[:f].T.ravel()
 
 
-# Layout of the (10, 3) `surface_points` of `contact_states`: the thumb
-# chain t0..t3 (t3 = the thumb tip T), the index chain f0..f3, the wrist W
-# and the base B. Rows 10 and 11 are added: B + up and W + up.
-_T, _F, _W, _B, _B_UP, _W_UP = (0, 1, 2, 3), (4, 5, 6, 7), 8, 9, 10, 11
-_SURFACE_TRIANGLES = np.array(
-    [tri for k in range(3)
-     for tri in ((_T[k], _F[k], _T[k + 1]), (_T[k + 1], _F[k], _F[k + 1]))]
-    + [(_T[3], _W, _B), (_W, _B, _B_UP), (_W, _B_UP, _W_UP)])
-_NUM_CONTROLLED = 6
-_NUM_TRIANGLES = len(_SURFACE_TRIANGLES)
+try:  # Built by setup.py from _contact.c (optional: the definition otherwise).
+  from dexdlo_suite import _contact
+except ImportError:
+  _contact = None
+
+# Which test `contact_state_test` picks by default: the compiled one when it
+# is built, unless the environment variable DEXDLO_CONTACT_TEST=definition
+# asks for the definition (for comparisons; it reaches SubprocVecEnv
+# workers too).
+_CHOICES = ('', 'compiled', 'definition')
+_CHOICE = os.environ.get('DEXDLO_CONTACT_TEST', '')
+if _CHOICE not in _CHOICES:
+  raise ValueError(f'DEXDLO_CONTACT_TEST must be one of {_CHOICES[1:]} or '
+                   f'unset, got {_CHOICE!r}.')
+if _CHOICE == 'compiled' and _contact is None:
+  raise ImportError('DEXDLO_CONTACT_TEST=compiled, but dexdlo_suite._contact '
+                    'is not built: reinstall the package with a C compiler.')
+COMPILED = _contact is not None and _CHOICE != 'definition'
+_FALLBACK_LOGGED = False
 
 
 def contact_states(keypoints, surface_points, height=DISABLED_SURFACE_HEIGHT):
-  """(1_controlled, 1_disabled) in one test of both surfaces.
-
-  The same answers as `is_controlled` and `is_disabled` (the triangles are
-  those of `controlled_surface` and `disabled_surface`), at a fraction of the
-  cost (see `ContactStates`, which the task calls every control step).
+  """(1_controlled, 1_disabled) of the keypoints and the hand's surface
+  points, in one call (`contact_state_test`).
 
   Args:
     keypoints: (n, 3) keypoints P_0 .. P_{n-1}.
@@ -214,229 +224,51 @@ def contact_states(keypoints, surface_points, height=DISABLED_SURFACE_HEIGHT):
   n = len(keypoints)
   if n < 2:  # No segment, no crossing.
     return False, False
-  key = (n, float(height))
-  test = _CONTACT_STATES.get(key)
-  if test is None:
-    test = _CONTACT_STATES[key] = contact_state_test(
-        np.arange(n), np.arange(n, n + 10), height)
+  test = contact_state_test(np.arange(n), np.arange(n, n + 10), height)
   return test(np.concatenate([keypoints, points]))
 
 
-_CONTACT_STATES = {}  # contact_states' testers, by (n, height).
-
-
 def contact_state_test(keypoint_rows, surface_rows,
-                       height=DISABLED_SURFACE_HEIGHT):
-  """`contact_states` for points that sit in fixed rows of one array.
+                       height=DISABLED_SURFACE_HEIGHT, compiled=None):
+  """The contact-state test for points that sit in fixed rows of one array.
 
   Returns `test(points)` -> (1_controlled, 1_disabled) for an (R, 3) float64
   array whose rows `keypoint_rows` are P_0 .. P_{n-1} (n >= 2) and whose rows
   `surface_rows` are the 10 surface points (as `contact_states`'
-  `surface_points`): a `ContactStates`. The task calls it every control step.
+  `surface_points`). The task calls it every control step.
+
+  `compiled` (default: when it is built, `COMPILED`) picks the C test of
+  `_contact.c`; otherwise the test is the definition, `is_controlled` and
+  `is_disabled`. The C test computes `_segments_cross`' formulas pair by
+  pair; the two can differ only where a keypoint lies on a triangle's edge
+  or plane to within rounding, because NumPy's matrix product may sum in
+  another order.
   """
-  return ContactStates(keypoint_rows, surface_rows, height)
+  global _FALLBACK_LOGGED
+  keypoint_rows = np.asarray(keypoint_rows, dtype=np.int64)
+  surface_rows = np.asarray(surface_rows, dtype=np.int64)
+  if len(surface_rows) != 10 or len(keypoint_rows) < 2:
+    raise ValueError('The contact-state test needs 10 surface rows and at '
+                     'least 2 keypoint rows.')
+  if compiled is None:
+    compiled = COMPILED
+    if _contact is None and not _FALLBACK_LOGGED:
+      logging.warning(
+          'dexdlo_suite._contact is not built (no C compiler when the package '
+          'was installed?): the contact-state test runs as its NumPy '
+          'definition, slower. Reinstall with a C compiler to build it.')
+      _FALLBACK_LOGGED = True
+  if compiled:
+    if _contact is None:
+      raise RuntimeError('dexdlo_suite._contact is not built.')
+    return functools.partial(_contact.contact_states,
+                             np.concatenate([keypoint_rows, surface_rows]),
+                             float(height))
 
-# The ufunc reductions that ndarray.any, .all and .min call, without their
-# Python wrappers (numpy/_core/_methods.py): the same results.
-_ANY = np.logical_or.reduce
-_ALL = np.logical_and.reduce
-_MIN = np.minimum.reduce
+  def definition(points):
+    keypoints, surface = points[keypoint_rows], points[surface_rows]
+    return (is_controlled(keypoints, surface[:4], surface[4:8]),
+            is_disabled(keypoints, surface[3], surface[8], surface[9],
+                        height))
 
-
-def _flat(rows):
-  """Flat indices of the 3 coordinates of each row of an (R, 3) array."""
-  return (3 * np.asarray(rows)[:, None] + np.arange(3)).ravel()
-
-
-class ContactStates:
-  """The contact-state test of `contact_state_test`.
-
-  The task gathers every site it reads in one (R, 3) array per control step
-  and calls this with it. The result is `contact_states`', computed as
-  `_segments_cross` computes it -- the same coefficient matrix, the same
-  segment rows, the same matrix product and comparisons -- but with each of
-  its arrays gathered at once by index arrays fixed here into persistent
-  buffers (`take`'s and the ufuncs' `out`), rather than assembled from
-  slices, concatenations and transposes: about 22 NumPy calls instead of
-  70. The test runs every control step, right after the physics has
-  evicted NumPy's code and data from the caches, and what costs there is
-  the number of calls (about 2 us each), not the arithmetic.
-
-  Three reformulations, each exact except where noted:
-
-  * Every segment is tested, with no bounding-box filter (which cost a
-    third of the calls, and gave arrays of varying size). The filter only
-    dropped segments outside the box of all corners, which cannot cross a
-    triangle. The products of the other segments are the filtered test's,
-    bit for bit, except when a single segment was near: NumPy's matmul then
-    multiplies one row by BLAS's gemv, whose rounding differs from gemm's
-    at the 1e-16 level, so the filtered test could differ from
-    `is_controlled` and `is_disabled` (all segments, one gemm) at exact
-    ties (a keypoint exactly on a triangle's edge or plane: 9 of 30000
-    cases on a 1 cm grid). This test is theirs: the same booleans on those
-    30000 cases, and the filtered test's on the ~150k-case corpus and the
-    recorded trajectories.
-  * The coefficients' negated entries are computed negated rather than
-    multiplied by -1: a x b with its operands swapped (b x a), v0 - v1 for
-    -edge1, the dot products of v0 with -n. Rounding is symmetric, so these
-    are the same numbers up to the sign of a zero (x - x is +0, where
-    -(x - x) is -0), which changes no sum that is not zero and no
-    comparison made here (a zero det is parallel; +-0 / det >= 0).
-  * The conditions u, v, t >= 0, u + v <= 1, t <= 1 are tested as one
-    minimum: min(u, v, t, 1 - t, 1 - (u + v)) >= 0 (1 - x >= 0 exactly
-    when x <= 1: a difference is 0 only when its operands are equal, and
-    otherwise keeps the exact difference's sign). A parallel pair (|det|
-    below _EPSILON) fails, as in `_segments_cross`; det is checked only
-    when there is something to check: exactly zero (no division then), or a
-    crossing to confirm.
-
-  The buffers are reused: one instance serves one caller at a time.
-  """
-
-  def __init__(self, keypoint_rows, surface_rows,
-               height=DISABLED_SURFACE_HEIGHT):
-    """Args: the rows of the keypoints P_0 .. P_{n-1} (n >= 2) and of the
-    10 surface points (as `contact_states`' `surface_points`) in the arrays
-    this will be called with; the curtain's height, m."""
-    keypoint_rows = np.asarray(keypoint_rows, dtype=int)
-    surface_rows = np.asarray(surface_rows, dtype=int)
-    if len(surface_rows) != 10 or len(keypoint_rows) < 2:
-      raise ValueError('ContactStates needs 10 surface rows and at least 2 '
-                       'keypoint rows.')
-    n = len(keypoint_rows)
-    m = _NUM_TRIANGLES
-    s = n - 1  # segments.
-    self._up = _UP * height
-    # Scratch rows: 0 is zero; 1..12 the corners (the 10 surface points,
-    # then B and W, which get raised: rows 11 and 12); 13.. the keypoints.
-    self._scratch = np.zeros((13 + n, 3))
-    self._rows = np.concatenate([surface_rows, surface_rows[[_B, _W]],
-                                 keypoint_rows])
-    corner = lambda i: 1 + np.asarray(i)
-    keypoint = lambda i: 13 + np.asarray(i)
-    v0, v1, v2 = (corner(_SURFACE_TRIANGLES[:, j]) for j in range(3))
-    segment = np.arange(s)
-    # One subtraction of two gathered halves makes W = [edge1; edge2; v0;
-    # -edge1; D; O] (rows of 3): the triangles' edges, first vertex and
-    # negated first edge (v0 - v1), and each segment's direction
-    # D = P_{i+1} - P_i and origin O = P_i (v0 and O minus the zero row: the
-    # same numbers).
-    self._operands = np.stack([
-        _flat(np.concatenate([v1, v2, v0, v0, keypoint(segment + 1),
-                              keypoint(segment)])),
-        _flat(np.concatenate([v0, v0, np.zeros(m, int), v1,
-                              keypoint(segment), np.zeros(s, int)]))])
-    e1_row, e2_row, v0_row, minus_e1_row = 0, m, 2 * m, 3 * m
-    d_row, o_row = 4 * m, 4 * m + s  # first rows of D and O in W.
-    # Then one cross product of row pairs (a, b), a[next] * b[previous] -
-    # a[previous] * b[next], gives X = [edge1 x edge2 (the normals n);
-    # edge2 x edge1 (-n); v0 x edge2 (-(edge2 x v0)); edge1 x v0
-    # (-(v0 x edge1)); O x D].
-    tri = np.arange(m)
-    rows_a = np.concatenate([e1_row + tri, e2_row + tri, v0_row + tri,
-                             e1_row + tri, o_row + segment])
-    rows_b = np.concatenate([e2_row + tri, e1_row + tri, e2_row + tri,
-                             v0_row + tri, d_row + segment])
-    a = 3 * rows_a[:, None]
-    b = 3 * rows_b[:, None]
-    self._cross = np.stack([
-        np.stack([a + _NEXT, a + _PREVIOUS]).reshape(2, -1),
-        np.stack([b + _PREVIOUS, b + _NEXT]).reshape(2, -1)])
-    # Source = [X; W; v0 . -n; 0; 1], flat, and where `_segments_cross`' two
-    # matrices take their entries from it.
-    x_size = 3 * (4 * m + s)
-    w_size = 3 * (4 * m + 2 * s)
-    w_at, dot_at = x_size, x_size + w_size
-    zero_at, one_at = dot_at + m, dot_at + m + 1
-    n_at, minus_n_at, minus_a_at, minus_b_at, od_at = (
-        3 * r for r in (0, m, 2 * m, 3 * m, 4 * m))
-    index = np.full((10, 4 * m), zero_at)
-    for j in range(m):
-      for r in range(3):
-        # Rows 0:3: -(n, edge2 x v0, v0 x edge1).T.
-        index[r, j] = minus_n_at + 3 * j + r
-        index[r, m + j] = minus_a_at + 3 * j + r
-        index[r, 2 * m + j] = minus_b_at + 3 * j + r
-        index[3 + r, m + j] = w_at + 3 * (e2_row + j) + r  # edge2.T.
-        index[3 + r, 2 * m + j] = w_at + 3 * (minus_e1_row + j) + r  # -e1.T
-        index[6 + r, 3 * m + j] = n_at + 3 * j + r  # n.T.
-      index[9, 3 * m + j] = dot_at + j  # -v0 . n.
-    self._coefficient_index = index
-    # Segment rows (D, O x D, O, 1).
-    self._segment_index = np.concatenate([
-        w_at + 3 * (d_row + segment)[:, None] + np.arange(3),
-        od_at + 3 * segment[:, None] + np.arange(3),
-        w_at + 3 * (o_row + segment)[:, None] + np.arange(3),
-        np.full((s, 1), one_at)], axis=1)
-    # The persistent arrays that the steps below write into, and their
-    # views, made here once.
-    self._source = np.zeros(dot_at + m + 2)
-    self._source[one_at] = 1.0
-    self._x = self._source[:x_size]
-    self._w = self._source[w_at:w_at + w_size]
-    self._dots = self._source[dot_at:dot_at + m]
-    self._v0_rows = self._w[3 * v0_row:3 * (v0_row + m)].reshape(m, 3)
-    self._minus_normal_rows = self._x[minus_n_at:minus_n_at + 3 * m].reshape(
-        m, 3)
-    self._scratch_points = self._scratch[1:]
-    self._raised = self._scratch[11:13]
-    self._flat = self._scratch.ravel()
-    self._gathered_operands = np.empty(self._operands.shape)
-    self._gathered = np.empty(self._cross.shape)
-    self._factors = np.empty(self._cross.shape[1:])
-    # (3, M): the sums over the first axis add contiguous rows, in the
-    # order (x + y) + z of a sum over the last axis of (M, 3).
-    self._products_of_normals = np.empty((3, m))
-    self._coefficients = np.empty(index.shape)
-    self._segments = np.empty(self._segment_index.shape)
-    self._products = np.empty((s, 4 * m))
-    self._det = self._products[:, :m]
-    # (3, S, M) views: the numerators of u, v, t.
-    self._numerators = self._products[:, m:].reshape(s, 3, m).transpose(
-        1, 0, 2)
-    # (5, S, M): u, v, t, then 1 - t and 1 - (u + v) (the minimum over the
-    # first axis is elementwise over contiguous blocks).
-    self._terms = np.empty((5, s, m))
-    self._uvt = self._terms[:3]
-    self._u, self._v, self._t, self._one_minus_t, self._one_minus_uv = (
-        self._terms)
-    self._least = np.empty((s, m))
-    self._pair_crossed = np.empty((s, m), bool)
-
-  def __call__(self, points):
-    """(1_controlled, 1_disabled) of the keypoints and surface points in
-    `points` (an (R, 3) float array, rows as given to the constructor)."""
-    # The points, the raised corners, then W, X, the dot products, the two
-    # matrices and their product (see `_segments_cross`).
-    points.take(self._rows, axis=0, out=self._scratch_points)
-    np.add(self._raised, self._up, out=self._raised)
-    operands = self._flat.take(self._operands, out=self._gathered_operands)
-    np.subtract(operands[0], operands[1], out=self._w)
-    g = self._w.take(self._cross, out=self._gathered)
-    p = np.multiply(g[0], g[1], out=self._factors)
-    np.subtract(p[0], p[1], out=self._x)
-    np.multiply(self._v0_rows, self._minus_normal_rows,
-                out=self._products_of_normals.T)
-    np.add.reduce(self._products_of_normals, axis=0, out=self._dots)
-    source = self._source
-    np.matmul(source.take(self._segment_index, out=self._segments),
-              source.take(self._coefficient_index, out=self._coefficients),
-              out=self._products)
-    det = self._det
-    # (A det of magnitude below ~1e-300, far below _EPSILON, could overflow
-    # the division; the products of real coordinates are 0 or far above.)
-    if _ALL(det, axis=None):
-      np.divide(self._numerators, det, out=self._uvt)
-    else:  # A zero det: no division by it (NaN fails every comparison).
-      det = np.where(np.abs(det) < _EPSILON, np.nan, det)
-      np.divide(self._numerators, det, out=self._uvt)
-    np.subtract(1.0, self._t, out=self._one_minus_t)
-    np.subtract(1.0, np.add(self._u, self._v, out=self._one_minus_uv),
-                out=self._one_minus_uv)
-    crossed = np.greater_equal(_MIN(self._terms, axis=0, out=self._least),
-                               0.0, out=self._pair_crossed)
-    triangles = _ANY(crossed, axis=0).tolist()
-    if any(triangles):  # Parallel pairs (|det| < _EPSILON) do not cross.
-      crossed &= np.abs(self._det) >= _EPSILON
-      triangles = _ANY(crossed, axis=0).tolist()
-    return any(triangles[:_NUM_CONTROLLED]), any(triangles[_NUM_CONTROLLED:])
+  return definition

@@ -1,15 +1,25 @@
-"""The fast contact-state tests agree with the plain definitions.
+"""The compiled contact-state test agrees with the definitions.
 
-`geometry.contact_state_test` (what the task runs every control step,
-`ContactStates`) and `contact_states` must give the answers of `is_controlled` / `is_disabled`, and
-`segment_triangle_intersections` those of a scalar Moller-Trumbore written
-out pair by pair.
+`geometry.contact_state_test` (what the task runs every control step: the C
+test of `_contact.c` where it is built, else the definition) and
+`contact_states` must give the answers of `is_controlled` / `is_disabled`,
+and `segment_triangle_intersections` those of a scalar Moller-Trumbore
+written out pair by pair.
 """
+
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
 from dexdlo_suite import geometry
+
+needs_compiled = pytest.mark.skipif(
+    geometry._contact is None,  # pylint: disable=protected-access
+    reason='dexdlo_suite._contact is not built (no C compiler when the '
+    'package was installed).')
 
 
 def _scalar_intersects(a, b, triangle, epsilon=1e-12):
@@ -80,12 +90,15 @@ def test_contact_states_rejects_a_wrong_surface_point_count():
     geometry.contact_states(np.zeros((25, 3)), np.zeros((9, 3)))
 
 
-def test_contact_state_test_matches_the_definitions():
-  """With the points in scattered rows of a larger array (as the task's
-  gathered sites are)."""
+@pytest.mark.parametrize('compiled', [
+    pytest.param(True, marks=needs_compiled), False])
+def test_contact_state_test_matches_the_definitions(compiled):
+  """Both tests, with the points in scattered rows of a larger array (as
+  the task's gathered sites are)."""
   rng = np.random.default_rng(3)
   order = rng.permutation(40)  # 25 keypoints, 10 surface points, 5 others.
-  test = geometry.contact_state_test(order[:25], order[25:35])
+  test = geometry.contact_state_test(order[:25], order[25:35],
+                                     compiled=compiled)
   seen = set()
   for _ in range(1500):
     keypoints, thumb, index, wrist, base = _random_scene(rng)
@@ -104,3 +117,37 @@ def test_contact_state_test_checks_its_rows():
     geometry.contact_state_test(np.arange(25), np.arange(25, 34))
   with pytest.raises(ValueError, match='at least 2'):
     geometry.contact_state_test(np.arange(1), np.arange(1, 11))
+
+
+@needs_compiled
+def test_the_compiled_test_checks_its_arguments():
+  test = geometry.contact_state_test(np.arange(25), np.arange(25, 35),
+                                     compiled=True)
+  points = np.zeros((35, 3))
+  assert test(points) == (False, False)
+  with pytest.raises(ValueError, match='points must be a 2-D array'):
+    test(points.astype(np.float32))
+  with pytest.raises(ValueError, match=r'shape \(R, 3\)'):
+    test(np.zeros((35, 4)))
+  with pytest.raises(IndexError, match='outside the 30 points'):
+    test(np.zeros((30, 3)))
+  with pytest.raises(TypeError, match='C-contiguous'):
+    test(np.zeros((3, 35)).T)
+
+
+@pytest.mark.parametrize('value, compiled', [
+    ('definition', False), pytest.param('compiled', True, marks=needs_compiled),
+    ('fortran', None)])
+def test_the_environment_variable_picks_the_test(value, compiled):
+  result = subprocess.run(
+      [sys.executable, '-c',
+       'from dexdlo_suite import geometry; print(geometry.COMPILED)'],
+      env=dict(os.environ, DEXDLO_CONTACT_TEST=value), capture_output=True,
+      text=True, timeout=60)
+  if compiled is None:
+    assert result.returncode != 0
+    assert ("DEXDLO_CONTACT_TEST must be one of ('compiled', 'definition')"
+            in result.stderr)
+  else:
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == str(compiled)

@@ -10,6 +10,8 @@ warnings raised at each of the five substeps, and with a substep hook (the
 fast path must then step as composer does).
 """
 
+import functools
+
 import mujoco
 import numpy as np
 import pytest
@@ -184,3 +186,25 @@ def test_a_time_limit_ends_episodes_as_in_composer():
   fast_run, slow_run = _run(fast, 60), _run(slow, 60)
   _assert_same(fast_run, slow_run)
   assert [r[0] for r in fast_run].count(2) >= 2  # LAST steps.
+
+
+@pytest.mark.parametrize('task, ablations', [
+    ('grab_left', ()), ('end_tip_control', ()), ('pull', ('nine_keypoints',))])
+def test_the_compiled_contact_test_gives_the_definitions_episodes(
+    task, ablations, monkeypatch):
+  """`_contact.c` against the definition, which runs where it is not
+  built."""
+  from dexdlo_suite import geometry  # pylint: disable=g-import-not-at-top
+  if geometry._contact is None:  # pylint: disable=protected-access
+    pytest.skip('dexdlo_suite._contact is not built (no C compiler when the '
+                'package was installed).')
+  kwargs = {'initial_successes': 1000, 'observation_ablations': ablations}
+  compiled = _load(task, True, kwargs)
+  monkeypatch.setattr(geometry, 'COMPILED', False)
+  definition = _load(task, True, kwargs)
+  assert isinstance(compiled.task._measurement.contact_states,  # pylint: disable=protected-access
+                    functools.partial)
+  assert not isinstance(definition.task._measurement.contact_states,  # pylint: disable=protected-access
+                        functools.partial)
+  _assert_same(_run(compiled, 150, reset_every=50),
+               _run(definition, 150, reset_every=50))

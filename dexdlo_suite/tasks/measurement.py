@@ -178,7 +178,7 @@ class Measurement:
 
   def _geometry(self, site_xpos):
     """Gathers every measured site (one gather) and returns them with the
-    contact states (`geometry.ContactStates`), the palm-to-keypoint vectors and distances and the
+    contact states (`geometry.contact_state_test`), the palm-to-keypoint vectors and distances and the
     fingertip-keypoint distances (keypoint-major) of the observed
     keypoints, and the two numbers of the drop rules (the highest keypoint's
     z and the nearest keypoint's distance to the palm).
