@@ -24,11 +24,7 @@ the actuators' control ranges; the task then applies its 0.4 rad limit):
   `--vec_rounds` blocks, the sizes interleaved), and the scaling: the median
   over rounds of the largest size's throughput over one environment's, with
   a distribution-free 95 % interval of that median (`median_interval`);
-- `split`: the share of a step spent in physics, observables, `measure` (the
-  task's `_measure`: the site gather, the contact-state tests and the
-  distances), reward and termination, action handling and the rest of composer
-  (manual timers, in a separate run; `--profile` also prints cProfile's top
-  functions);
+- `--profile`: cProfile's top functions of a separate run;
 - `ppo` (`--ppo`, on the first task): one SB3 PPO iteration's rollout and
   update times as `agents.train` runs them, projected to 1e6 steps.
 
@@ -41,7 +37,6 @@ noisy: compare figures from one run, and rerun on a quiet machine for
 absolute numbers.
 """
 
-import collections
 import cProfile
 import functools
 import json
@@ -184,69 +179,6 @@ def measure_steps(env, actions, block):
       'reset_ms_in_run': (reset_seconds / episodes * 1e3 if episodes
                           else None),
   }
-
-
-def measure_split(env, actions):
-  """Share of a control step per part, from manual timers (own run)."""
-  env.reset()
-  totals = collections.defaultdict(float)
-  task = env.task
-
-  patched = []
-
-  def timed(obj, name, label):
-    original = getattr(obj, name)
-    if getattr(original, 'benchmark_timer', False):
-      return
-
-    @functools.wraps(original)
-    def wrapper(*args, **kwargs):
-      start = time.perf_counter()
-      result = original(*args, **kwargs)
-      totals[label] += time.perf_counter() - start
-      return result
-
-    wrapper.benchmark_timer = True
-    setattr(obj, name, wrapper)
-    patched.append((obj, name))
-
-  def install():
-    """(Re)installs the timers: a recompiling reset replaces the physics and
-    the observation updater."""
-    # pylint: disable=protected-access
-    if hasattr(env, '_physics_substeps'):
-      # dexdlo_suite.environment's fast step runs the substeps there; a
-      # timer on physics.step would make it fall back to composer's loop.
-      timed(env, '_physics_substeps', 'physics')
-    else:
-      timed(env._physics, 'step', 'physics')
-    for name in ('update', 'get_observation', 'prepare_for_next_control_step',
-                 'update_control_step'):
-      if hasattr(env._observation_updater, name):
-        timed(env._observation_updater, name, 'observables')
-    # pylint: enable=protected-access
-
-  timed(task, '_measure', 'measure')
-  timed(task, 'after_step', 'after_step')
-  timed(task, 'before_step', 'action')
-  install()
-  start = time.perf_counter()
-  resets = 0.0
-  for action in actions:
-    if env.step(action).last():
-      reset_start = time.perf_counter()
-      env.reset()
-      resets += time.perf_counter() - reset_start
-      install()
-  total = time.perf_counter() - start - resets
-  for obj, name in patched:
-    delattr(obj, name)  # back to the class attribute
-  totals['reward_and_termination'] = (totals.pop('after_step')
-                                      - totals['measure'])
-  totals['composer_other'] = total - sum(totals.values())
-  per_step = {k: v / len(actions) * 1e6 for k, v in totals.items()}
-  return {'us_per_step': per_step,
-          'share': {k: v / total for k, v in totals.items()}}
 
 
 def measure_resets(task_name, seed, count):
@@ -463,7 +395,6 @@ def benchmark_task(task_name):
                            _STEPS.value)
   result = {'task': task_name}
   result.update(measure_steps(env, actions, _BLOCK.value))
-  result['split'] = measure_split(env, actions[:max(10, len(actions) // 2)])
   if _PROFILE.value:
     profiler = cProfile.Profile()
     env.reset()
@@ -523,10 +454,7 @@ def format_table(results):
   for result in results:
     vec = ', '.join(f'{n} envs: {v:.0f}/s'
                     for n, v in result['vec_steps_per_s'].items())
-    split = ', '.join(f'{k} {v:.0%}' for k, v in sorted(
-        result['split']['share'].items(), key=lambda kv: -kv[1]))
-    lines.append(f'{result["task"]}: SubprocVecEnv {vec or "skipped"}; '
-                 f'step split: {split}')
+    lines.append(f'{result["task"]}: SubprocVecEnv {vec or "skipped"}')
   return '\n'.join(lines)
 
 

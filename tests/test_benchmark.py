@@ -31,7 +31,7 @@ def test_physics_replay_reproduces_the_environment_states():
   np.testing.assert_allclose(replay.qpos, data.qpos, atol=1e-9)
 
 
-def test_measure_steps_and_split_report_positive_rates():
+def test_measure_steps_reports_positive_rates():
   env = suite.load('dexdlo', 'end_tip_control',
                    environment_kwargs={'random_state': 0})
   actions = benchmark.random_actions(env.action_spec(),
@@ -40,12 +40,8 @@ def test_measure_steps_and_split_report_positive_rates():
   assert result['steps'] == 20
   assert result['env_steps_per_s'] > 0 and result['physics_steps_per_s'] > 0
   assert np.isfinite(result['overhead'])
-  split = benchmark.measure_split(env, actions)
-  assert set(split['share']) >= {'physics', 'observables', 'measure',
-                                 'reward_and_termination', 'action'}
-  assert split['share']['physics'] > 0.3  # physics is most of a step
   table = benchmark.format_table([dict(
-      result, task='end_tip_control', split=split, vec_steps_per_s={})])
+      result, task='end_tip_control', vec_steps_per_s={})])
   assert 'end_tip_control' in table
 
 
