@@ -23,10 +23,7 @@ the 2-core build machine they were a third of a training run's time:
    SB3's lr 3e-4, betas (0.9, 0.999) and eps 1e-5, one pass over memory
    instead of a dozen.
 
-Measured on the build machine (2 cores, the paper network, 1572 inputs): the
-update of one 2048-step rollout went from 8.1 s to 5.4 s (fused Adam), and
-the per-step inference from 0.84 ms to 0.41 ms (actor only); BUILD_NOTES.md
-"Training time" has the run-level figures.
+BUILD_NOTES.md "Training time" has what each of these buys.
 
 Load checkpoints written by this module with `PPO.load` from here (plain
 `stable_baselines3.PPO.load` restores a model that predicts correctly but

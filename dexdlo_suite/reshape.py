@@ -260,7 +260,7 @@ class Reshaper:
     The first call parses PyMJCF's XML of the entity into an `MjSpec` and
     keeps it; later calls set the `_SPEC_ATTRIBUTES` of its elements to the
     MJCF's values and compile it again, which spares PyMJCF's
-    `to_xml_string` (8.5 ms, most of the DLO's update). The values are the
+    `to_xml_string` (most of the DLO's update). The values are the
     same doubles: PyMJCF writes floats with 17 significant digits, which
     read back exactly. Where an element takes a value from a default class
     other than the entity's root default, the XML path runs every time."""

@@ -278,7 +278,7 @@ class DLOGoalTask(composer.Task):
   # --- Compile-time bindings. ---
 
   def keep_compiled_model(self, physics):
-    """Keeps a copy of the model just compiled (~6 ms), which
+    """Keeps a copy of the model just compiled, which
     `update_model_in_place` needs; the environment calls it right after a
     compile when it may update the model in place."""
     self._reshaper = reshape.Reshaper(physics, self._dlo,
