@@ -304,7 +304,7 @@ class DLOGoalTask(composer.Task):
     self._measurement = measurement.Measurement(
         physics, self._hand, self._dlo, self._config.controlled_keypoint,
         self._observed_keypoints)
-    self._keypoint_ids = np.array(bind(self._dlo.keypoint_sites).element_id)
+    self._keypoint_ids = self._measurement.keypoint_ids
     self._palm_id = self._measurement.palm_id
     # Palm position with the hand at its default base and in its initial
     # pose: the reference of every task's DLO placement.

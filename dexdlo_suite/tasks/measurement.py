@@ -21,8 +21,6 @@ class StepState:
   """What the last control step measured: the true state, which the reward
   reads (`rewards.step_outcome`), and what a robot would see: the noise its
   raw measurements get and the task's observations derived from them."""
-  hand_qpos: np.ndarray
-  hand_qvel: np.ndarray
   keypoints: np.ndarray
   fingertips: np.ndarray
   palm: np.ndarray
@@ -86,7 +84,8 @@ class Measurement:
     joint_ids = np.array(bind(hand.joints).element_id)
     self.hand_qpos_ids = physics.model.jnt_qposadr[joint_ids]
     self.hand_dof_ids = physics.model.jnt_dofadr[joint_ids]
-    keypoint_ids = np.array(bind(dlo.keypoint_sites).element_id)
+    self.keypoint_ids = keypoint_ids = np.array(
+        bind(dlo.keypoint_sites).element_id)
     fingertip_ids = np.array(bind(hand.fingertip_sites).element_id)
     self.palm_id = int(bind(hand.palm_site).element_id)
     thumb_ids = np.array(bind(hand.thumb_chain_sites).element_id)
@@ -134,8 +133,6 @@ class Measurement:
      nearest_palm) = self._geometry(views.site_xpos)
     keypoints = sites[:n]
     state = StepState(
-        hand_qpos=views.qpos.take(self.hand_qpos_ids),
-        hand_qvel=views.qvel.take(self.hand_dof_ids),
         keypoints=keypoints,
         fingertips=sites[n:n + f],
         palm=sites[n + f],
@@ -144,7 +141,8 @@ class Measurement:
         disabled=disabled,
         highest_keypoint=highest_keypoint,
         nearest_palm=nearest_palm)
-    noise = measurement_noise(state, noise_fraction, random_state)
+    noise = measurement_noise(state, len(self.hand_qpos_ids), noise_fraction,
+                              random_state)
     if noise is None:  # The derived values `_geometry` computed.
       measured_keypoints = keypoints
       derived = (palm_vectors, palm_distances, fingertip_distances)
@@ -208,19 +206,19 @@ class Measurement:
             fingertip_distances, highest_keypoint, nearest_palm)
 
 
-def measurement_noise(state, noise_fraction, random_state):
-  """The Gaussian noise of the joint positions, joint velocities,
-  keypoints (all of them) and fingertips of `state` (paper Table "Std of
-  Gaussian Noise", scaled by `noise_fraction`), drawn in that order from
-  `random_state`, name -> array of the value's shape; None when the episode
-  has no noise (nothing is drawn then)."""
+def measurement_noise(state, num_joints, noise_fraction, random_state):
+  """The Gaussian noise of the `num_joints` joint positions and velocities
+  and of the keypoints (all of them) and fingertips of `state` (paper Table
+  "Std of Gaussian Noise", scaled by `noise_fraction`), drawn in that order
+  from `random_state`, name -> array of the value's shape; None when the
+  episode has no noise (nothing is drawn then)."""
   if noise_fraction == 0.0 or random_state is None:
     return None
   sigma = randomization.OBSERVATION_NOISE_SIGMA
-  values = (('hand_joint_positions', state.hand_qpos),
-            ('hand_joint_velocities', state.hand_qvel),
-            ('dlo_keypoint_positions', state.keypoints),
-            ('fingertip_positions', state.fingertips))
+  shapes = (('hand_joint_positions', (num_joints,)),
+            ('hand_joint_velocities', (num_joints,)),
+            ('dlo_keypoint_positions', state.keypoints.shape),
+            ('fingertip_positions', state.fingertips.shape))
   return {name: random_state.normal(0.0, sigma[name] * noise_fraction,
-                                    size=value.shape)
-          for name, value in values}
+                                    size=shape)
+          for name, shape in shapes}
