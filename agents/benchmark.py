@@ -16,7 +16,7 @@ the actuators' control ranges; the task then applies its 0.4 rad limit):
 - `reset_ms` and `reset_recompile_ms`: `env.reset()` without and with a model
   recompile (`recompile_mjcf_every_episode=True`); `reset_new_dlo_ms` and
   `reset_new_dlo_recompile_ms`: with a new DLO every episode, the model
-  updated in place or recompiled (`reshape_in_place=False`);
+  updated in place or recompiled (`recompile_mjcf_every_episode=True`);
 - `peak_rss_mb` (one environment in a fresh process, VmHWM) and
   `env_rss_mb` (that minus the same process right after its imports);
 - `vec_steps_per_s[n]` for `--n_envs` in SB3's SubprocVecEnv, its workers
@@ -185,14 +185,13 @@ def measure_resets(task_name, seed, count):
   """Mean `env.reset()` time, ms: the model unchanged (`reset_ms`),
   recompiled every episode (`reset_recompile_ms`), and with a new DLO every
   episode (the curriculum at full ranges) updated in place
-  (`reset_new_dlo_ms`) or recompiled (`reset_new_dlo_recompile_ms`,
-  `reshape_in_place=False`)."""
+  (`reset_new_dlo_ms`) or recompiled (`reset_new_dlo_recompile_ms`)."""
   kinds = {
       'reset_ms': ({}, {}),
       'reset_recompile_ms': ({}, {'recompile_mjcf_every_episode': True}),
       'reset_new_dlo_ms': ({'initial_successes': 1000}, {}),
       'reset_new_dlo_recompile_ms': ({'initial_successes': 1000},
-                                     {'reshape_in_place': False}),
+                                     {'recompile_mjcf_every_episode': True}),
   }
   result = {}
   for key, (task_kwargs, environment_kwargs) in kinds.items():
@@ -385,12 +384,11 @@ def measure_ppo(task_name, seed, env_steps_per_s):
 
 def benchmark_task(task_name):
   seed = _SEED.value
-  # A changed model is recompiled, never updated in place, so that each
-  # replay snapshot's model stays the one it was taken on (`_replay`); at the
-  # default 0 successes the model does not change anyway.
+  # At the default 0 successes the DLO's dimensions do not change (the
+  # ranges widen from 10 successes on), so each replay snapshot's model is
+  # the one it was taken on (`_replay`).
   env = suite.load('dexdlo', task_name,
-                   environment_kwargs={'random_state': seed,
-                                       'reshape_in_place': False})
+                   environment_kwargs={'random_state': seed})
   actions = random_actions(env.action_spec(), np.random.RandomState(seed),
                            _STEPS.value)
   result = {'task': task_name}

@@ -69,7 +69,7 @@ FULL = _condition('full', 'full')
 
 
 def _reward_ablation(*removed):
-  """The paper's reward without `removed` (dexdlo_suite.tasks.base
+  """The paper's reward without `removed` (dexdlo_suite.rewards
   REWARD_ABLATIONS): 'no_controlled_gating' pays r_reach's positive part
   outside the controlled state too; 'no_disabled' drops r_disabled and its
   failure."""

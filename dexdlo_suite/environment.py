@@ -1,30 +1,5 @@
-"""A `composer.Environment` that recompiles only when the task changed the
-model, and steps without composer's per-substep Python loop when it can.
-
-Recompiling on need: composer.Environment either recompiles the MJCF before
-every episode (`recompile_mjcf_every_episode=True`, ~0.05 s each, and it
-calls `initialize_episode_mjcf` only then) or never after the first reset.
-The DexDLO curriculum changes the DLO's length, radius and mass -- compiled
-quantities -- in some episodes only (none below 10 successes). This
-environment calls the task's `initialize_episode_mjcf` before every episode
-and recompiles only when the task's `mjcf_changed` says the model differs
-from the compiled one; with `recompile_mjcf_every_episode=True`, or a task
-without `mjcf_changed`, it behaves exactly as composer.Environment.
-
-Reshaping in place (`reshape_in_place=True`, the default): after each
-compile the environment gives the task's `keep_compiled_model(physics)` the
-new physics (the task keeps a copy of the model); when the model changed,
-the task's `update_model_in_place(physics)` is asked first. It brings the
-compiled model to what a fresh compile of the current MJCF gives, bit for
-bit (`dexdlo_suite.reshape`), and returns True, or returns False when it
-cannot; only then is the MJCF recompiled. After an update in place the
-environment does what composer does after a compile, on the same `Physics`:
-its data is reset as a new one starts (`physics.reset()`), its rendering
-contexts (which keep `stat.extent`-dependent values) are freed, the
-`after_compile` hooks run and the observation updater is rebuilt -- so an
-episode is the same, bit for bit, as with a recompile.
-`reshape_in_place=False` always recompiles (the reference it is tested
-against).
+"""A `composer.Environment` that steps without composer's per-substep Python
+loop when it can.
 
 Fast stepping (`fast_step=True`, the default): a control step is 5 physics
 substeps, and composer runs each through Python -- the substep hooks, a
@@ -59,14 +34,14 @@ noise draws from `random_state`) is taken at all. With
 `raise_exception_on_physics_error=False` (the suite's choice) the episode
 ends with reward 0 and discount 0, as in composer.
 
-A recompile replaces `env.physics` (an update in place keeps it): never
-keep a reference to it across resets (composer's own rule).
-
 All of the above reads composer's private attributes. It is on only under
 the dm_control releases it was verified against (`VERIFIED_DM_CONTROL`: the
 tests compare every path with composer's own); under any other release this
-class is composer.Environment with `recompile_mjcf_every_episode=True`, and
-says so once in the log.
+class is composer.Environment, and says so once in the log.
+
+(A new DLO length, radius or mass without a recompile is the task's own
+work, through composer's public hooks: `reshape.CompiledModel`, which the
+task's `initialize_episode` calls.)
 """
 
 import importlib.metadata
@@ -112,8 +87,7 @@ def _log_unverified():
   if not _UNVERIFIED_LOGGED:
     logging.warning(
         'dexdlo_suite.environment: this dm_control is not one of %s, which '
-        'its fast paths were verified on; it runs as composer.Environment '
-        '(recompiling every episode, composer\'s own step).',
+        'its fast step was verified on; it runs as composer.Environment.',
         VERIFIED_DM_CONTROL)
     _UNVERIFIED_LOGGED = True
 
@@ -211,31 +185,20 @@ class _Updater(updater_module.Updater):
 
 
 class Environment(composer.Environment):
-  """composer.Environment with per-episode model changes, compiled on need,
-  and a fast control step (see the module docstring)."""
+  """composer.Environment with a fast control step (see the module
+  docstring)."""
 
-  def __init__(self, task, *args, fast_step=True, reshape_in_place=True,
-               **kwargs):
+  def __init__(self, task, *args, fast_step=True, **kwargs):
     """As composer.Environment; `fast_step=False` always steps through
-    composer's own loop, and `reshape_in_place=False` always recompiles a
-    changed model (the references the fast paths are tested against).
-    Under an unverified dm_control (module docstring) all three are off."""
+    composer's own loop (the reference the fast path is tested against),
+    and so does an unverified dm_control (module docstring)."""
     self._plain = not internals_verified()
     if self._plain:
       _log_unverified()
-      kwargs['recompile_mjcf_every_episode'] = True
     self._fast_step = bool(fast_step) and not self._plain
-    self._reshape_in_place = bool(reshape_in_place) and not self._plain
-    self._try_in_place = False
     self._fast_physics = None
     self._checked_physics = None
     super().__init__(task, *args, **kwargs)
-
-  @property
-  def reshape_in_place(self):
-    """Whether a changed model is first updated in place (module
-    docstring)."""
-    return self._reshape_in_place
 
   @property
   def fast_step(self):
@@ -251,48 +214,6 @@ class Environment(composer.Environment):
                     self._task.physics_steps_per_control_step,
                     self._strip_singleton_obs_buffer_dim,
                     pad_with_initial_value)
-
-  def _reset_attempt(self):
-    if self._plain:
-      return super()._reset_attempt()
-    changed = getattr(self._task, 'mjcf_changed', None)
-    if not self._recompile_mjcf_every_episode and changed is not None:
-      if self._fixed_initial_state:
-        self._random_state.set_state(self._fixed_random_state)
-      self._hooks.initialize_episode_mjcf(self._random_state)
-      # The physics built in __init__ is from the same model unless the
-      # task changed it: the first reset needs no second compile either.
-      if self._task.mjcf_changed:
-        self._try_in_place = self._reshape_in_place
-        try:
-          self._recompile_physics_and_update_observables()
-        finally:
-          self._try_in_place = False
-      self._mjcf_never_compiled = False
-    return super()._reset_attempt()
-
-  def _recompile_physics(self):
-    """composer's recompile, or, in `_reset_attempt` with a changed model,
-    the task's update in place when it succeeds (module docstring);
-    composer's `_recompile_physics_and_update_observables` then runs the
-    `after_compile` hooks and rebuilds the observation updater."""
-    update = getattr(self._task, 'update_model_in_place', None)
-    if self._plain or not (self._try_in_place and update is not None
-            and update(self._physics)):
-      super()._recompile_physics()
-      # (Unset during composer's __init__, which compiles first.)
-      every_episode = getattr(self, '_recompile_mjcf_every_episode', False)
-      keep = getattr(self._task, 'keep_compiled_model', None)
-      if self._reshape_in_place and not every_episode and keep is not None:
-        keep(self._physics)
-      return
-    physics = self._physics
-    # What a new Physics has: no rendering contexts (they are made from the
-    # model) and data reset and forwarded (`Physics._reload_from_data`).
-    with physics._contexts_lock:  # pylint: disable=protected-access
-      if physics._contexts:  # pylint: disable=protected-access
-        physics._free_rendering_contexts()  # pylint: disable=protected-access
-    physics.reset()
 
   # --- Fast stepping. ---
 

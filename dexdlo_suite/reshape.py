@@ -26,6 +26,11 @@ for bit (`model_differences` is the test) -- in a few ms:
    so also loses every change made at run time (poses of fixed bodies,
    masses, ranges, options), as with a recompile.
 
+`restart` then gives the physics what a new one of the updated model has.
+`CompiledModel` does both when the dimensions differ from the compiled ones:
+the DLO tasks call it in their episode initialisation when composer did not
+compile before the episode.
+
 The entity's elements must be the compiled ones (the same PyMJCF elements,
 named, and as many in the standalone model, with the same bounding-volume
 counts and `body_simple` flags), and the scene without flexes or a default
@@ -359,3 +364,57 @@ class Reshaper:
     _set_statistics(model, data)
     copy_model(self.model, model)
     return True
+
+
+def restart(physics):
+  """Gives a `Physics` whose model was updated in place what a new one of
+  that model has: no rendering contexts (they keep values of the model they
+  were made from: shadow clipping and fog scale with `stat.extent`; the
+  next render makes new ones) and its data reset."""
+  # dm_control has no public call that frees the contexts but keeps the
+  # physics.
+  # pylint: disable=protected-access
+  with physics._contexts_lock:
+    if physics._contexts:
+      physics._free_rendering_contexts()
+  # pylint: enable=protected-access
+  physics.reset()
+
+
+class CompiledModel:
+  """One compiled model, kept at a fresh compile of its MJCF as an entity's
+  dimensions change.
+
+  Args:
+    physics: the `mjcf.Physics` just compiled (see `Reshaper`).
+    entity: the entity whose dimensions may change.
+    root_model: the scene's root MJCF element.
+    dimensions: the entity's dimensions as compiled, any comparable value
+      (the DLO tasks: length, radius and mass).
+  """
+
+  def __init__(self, physics, entity, root_model, dimensions):
+    self._reshaper = Reshaper(physics, entity, root_model)
+    self.dimensions = dimensions
+
+  def update(self, physics, dimensions):
+    """When `dimensions`, already set in the entity's MJCF, differ from the
+    compiled ones: updates `physics`' model in place (`Reshaper.update`) and
+    restarts it (`restart`).
+
+    Raises:
+      RuntimeError: the model cannot be updated in place (the entity's
+        structure changed, or `physics` is not the one compiled); the
+        message says to recompile instead.
+    """
+    if dimensions == self.dimensions:
+      return
+    reshaper = self._reshaper
+    if not (reshaper.model is physics.model.ptr and reshaper.update()):
+      raise RuntimeError(
+          'The new dimensions of the entity cannot be set in the compiled '
+          'model in place (its MJCF no longer has the compiled structure, or '
+          'this is not the physics compiled last): recompile every episode, '
+          'environment_kwargs={"recompile_mjcf_every_episode": True}.')
+    restart(physics)
+    self.dimensions = dimensions

@@ -13,6 +13,14 @@ from typing import Mapping, Optional
 import numpy as np
 
 
+# The reward ablations (paper "Ablation Studies on Reward Function and
+# Observations"; task kwarg `reward_ablations`, any combination).
+REWARD_ABLATIONS = (
+    'no_controlled_gating',  # r_reach's positive part without 1_controlled.
+    'no_disabled',  # no r_disabled and no disabled-state failure.
+)
+
+
 @dataclasses.dataclass(frozen=True)
 class RewardWeights:
   """lambda_1..lambda_4 (paper Sec. "Reward Function"); a task's

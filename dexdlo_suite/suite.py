@@ -68,10 +68,10 @@ ALL_TASKS = tuple((DOMAIN, name) for name in TASK_NAMES)
 
 # composer.Environment defaults we change, and why:
 # - strip_singleton_obs_buffer_dim: observations of shape (k,), not (1, k).
-# - recompile_mjcf_every_episode: the model is the same every episode unless
-#   the task says otherwise (`environment.Environment` asks it: the
-#   curriculum changes the DLO's length, radius and mass); a recompile costs
-#   ~0.05 s.
+# - recompile_mjcf_every_episode: composer compiles at the first reset only;
+#   an episode that draws a new DLO length, radius or mass (the curriculum)
+#   updates the compiled model in place (the task's `initialize_episode`),
+#   to what a recompile would give. True recompiles every reset instead.
 # - time_limit: the task ends the episode after its integer number of
 #   control steps (discount 1); a float time limit can be off by one step.
 # - raise_exception_on_physics_error: a blow-up ends the episode as a
@@ -86,7 +86,7 @@ _ENVIRONMENT_DEFAULTS = dict(
 
 def load(domain, task, task_kwargs=None, environment_kwargs=None):
   """Builds a DexDLO task and returns its `environment.Environment`: a
-  `composer.Environment` that recompiles when the task changed the model.
+  `composer.Environment` with a fast control step.
 
   Args:
     domain: must be "dexdlo".

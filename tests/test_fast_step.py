@@ -93,9 +93,9 @@ def test_fast_step_is_composers_step_bit_for_bit(task, task_kwargs):
 
 
 def test_an_unverified_dm_control_runs_composers_own_paths(monkeypatch):
-  """Under a dm_control release the fast paths were not verified on, the
-  environment is composer.Environment recompiling every episode: the same
-  episodes, with every fast path off."""
+  """Under a dm_control release the fast step was not verified on, the
+  environment is composer.Environment: the same episodes, through
+  composer's own step and observation updater."""
   from dexdlo_suite import environment  # pylint: disable=g-import-not-at-top
   assert environment.internals_verified()
   assert not environment.internals_verified('99.0.0')
@@ -103,7 +103,7 @@ def test_an_unverified_dm_control_runs_composers_own_paths(monkeypatch):
   verified = _load('bend', True, kwargs)
   monkeypatch.setattr(environment, 'VERIFIED_DM_CONTROL', ())
   plain = _load('bend', True, kwargs)
-  assert not (plain.fast_step or plain.reshape_in_place)
+  assert not plain.fast_step
   assert (type(plain._observation_updater)  # pylint: disable=protected-access
           is not environment._Updater)  # pylint: disable=protected-access
   _assert_same(_run(plain, 120, reset_every=40),

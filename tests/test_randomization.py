@@ -226,43 +226,40 @@ def test_negative_initial_successes_raise():
 # --- The environment: model changes, placement, noise. ---
 
 
-@pytest.mark.parametrize('reshape_in_place', [False, True])
-def test_recompiles_only_when_the_model_changed(reshape_in_place):
-  # With reshape_in_place a changed model is updated in the same physics
+@pytest.mark.parametrize('recompile', [False, True])
+def test_a_new_dlo_is_in_the_compiled_model(recompile):
+  # Without recompiling every episode, one physics is compiled at the first
+  # reset and its model updated in place when the DLO changes
   # (tests/test_reshape.py shows it is the recompiled model, bit for bit).
   env = suite.load('dexdlo', 'grab_right', task_kwargs={'initial_successes': 5},
                    environment_kwargs={'random_state': 0,
-                                       'reshape_in_place': reshape_in_place})
-  # After a model change: the same physics updated in place, or a new one.
-  changed = lambda physics, previous: (physics is previous) == reshape_in_place
-  compiled = env._physics  # pylint: disable=protected-access
-  for _ in range(3):
-    env.reset()
-    assert env._physics is compiled  # pylint: disable=protected-access
+                                       'recompile_mjcf_every_episode':
+                                       recompile})
+  env.reset()
+  physics = [env.physics]
   env.task.curriculum_state = rnd.CurriculumState(100)
   radii = set()
   for _ in range(3):
-    previous = env._physics  # pylint: disable=protected-access
     env.reset()
-    assert changed(env._physics, previous)  # pylint: disable=protected-access
-    drawn, physics, dlo = env.task.dlo_parameters, env.physics, env.task.dlo
+    drawn, dlo = env.task.dlo_parameters, env.task.dlo
+    physics.append(env.physics)
     radii.add(drawn.radius)
-    capsules = physics.bind(dlo.capsules)
+    capsules = env.physics.bind(dlo.capsules)
     np.testing.assert_allclose(capsules.size[:, 0], drawn.radius)
-    assert np.sum(physics.bind(dlo.bodies).mass) == pytest.approx(drawn.mass)
-    np.testing.assert_allclose(physics.bind(dlo.joints).stiffness,
+    assert np.sum(env.physics.bind(dlo.bodies).mass) == pytest.approx(
+        drawn.mass)
+    np.testing.assert_allclose(env.physics.bind(dlo.joints).stiffness,
                                drawn.stiffness)
     np.testing.assert_allclose(capsules.friction[:, 0], drawn.friction)
   assert len(radii) == 3
-  # Back below 10 successes: one recompile to the centre, then none.
+  # Back below 10 successes: the centre of the ranges again.
   env.task.curriculum_state = rnd.CurriculumState(0)
-  previous = env._physics  # pylint: disable=protected-access
   env.reset()
-  assert changed(env._physics, previous)  # pylint: disable=protected-access
+  physics.append(env.physics)
   assert env.task.dlo.radius == dlo_module.RADIUS
-  settled = env._physics  # pylint: disable=protected-access
-  env.reset()
-  assert env._physics is settled  # pylint: disable=protected-access
+  assert env.physics.bind(env.task.dlo.capsules).size[0, 0] == dlo_module.RADIUS
+  distinct = len({id(p) for p in physics})
+  assert distinct == (len(physics) if recompile else 1)
 
 
 def test_new_length_keeps_the_placement_consistent():
@@ -425,13 +422,33 @@ def test_no_noise_below_ten_successes():
                                 env.task.step_state.keypoints)
 
 
-def test_plain_composer_environment_refuses_an_uncompiled_change():
-  task = grab.Grab(grab.default_config(grab.RIGHT_KEYPOINT),
-                   initial_successes=100)
-  env = composer.Environment(task, recompile_mjcf_every_episode=False)
-  env.reset()  # The first reset compiles after initialize_episode_mjcf.
-  with pytest.raises(RuntimeError, match='recompile'):
-    env.reset()
+def test_a_plain_composer_environment_gives_the_suites_episodes():
+  # The in-place update is the task's: composer.Environment without
+  # recompiling gives what suite.load's environment gives.
+  def run(make):
+    env = make(grab.Grab(grab.default_config(grab.RIGHT_KEYPOINT),
+                         initial_successes=100))
+    record = []
+    for _ in range(3):
+      env.reset()
+      record.append((env.task.dlo_parameters.radius,
+                     env.physics.bind(env.task.dlo.capsules).size.copy(),
+                     env.physics.data.qpos.copy()))
+      for _ in range(5):
+        record.append(env.step(np.zeros(20)).reward)
+    return record
+  plain = run(lambda task: composer.Environment(
+      task, random_state=3, recompile_mjcf_every_episode=False,
+      strip_singleton_obs_buffer_dim=True))
+  ours = run(lambda task: environment.Environment(
+      task, random_state=3, strip_singleton_obs_buffer_dim=True))
+  assert len({radius for radius, *_ in plain[::6]}) == 3
+  for a, b in zip(plain, ours):
+    if isinstance(a, tuple):
+      for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+    else:
+      assert a == b
 
 
 def test_pull_weight_follows_the_curriculum():

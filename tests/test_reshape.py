@@ -35,14 +35,11 @@ def test_in_place_model_equals_a_fresh_compile(task_name, monkeypatch):
   from_string = mujoco.MjSpec.from_string
   monkeypatch.setattr(mujoco.MjSpec, 'from_string',
                       lambda *a, **k: parses.append(1) or from_string(*a, **k))
-  env = suite.load('dexdlo', task_name, environment_kwargs={
-      'random_state': 0, 'reshape_in_place': False})
-  physics, task = env.physics, env.task
+  env = suite.load('dexdlo', task_name, environment_kwargs={'random_state': 0})
+  task = env.task
+  physics = mjcf.Physics.from_mjcf_model(task.root_entity.mjcf_model)
   model = physics.model.ptr
-  # The recompiling environment keeps no copy of the compiled model.
-  assert not task.update_model_in_place(physics)
-  task.keep_compiled_model(physics)  # The compiled model, untouched yet.
-  env.reset()
+  reshaper = reshape.Reshaper(physics, task.dlo, task.root_entity.mjcf_model)
   for dimensions in _DIMENSIONS:
     # Run-time changes, which a recompile also undoes.
     model.body_pos[1:] += 0.01
@@ -51,7 +48,7 @@ def test_in_place_model_equals_a_fresh_compile(task_name, monkeypatch):
     task.dlo.set_dimensions(*dimensions)
     fresh = _fresh_model(env)
     assert reshape.model_differences(model, fresh)  # The test can fail.
-    assert task.update_model_in_place(physics)
+    assert reshaper.update()
     assert reshape.model_differences(model, fresh) == []
     assert physics.model.ptr is model
   # The XML was parsed for the first update only; the later ones updated
@@ -108,13 +105,13 @@ def test_statistics_are_the_compilers():
   assert reshape.model_differences(computed, model) == []
 
 
-def _run(task_name, reshape_in_place, resets=4, steps=35):
+def _run(task_name, recompile, resets=4, steps=35):
   """Observations, rewards, discounts and qpos of `resets` episodes of
   random actions, the DLO dimensions and the physics of each episode."""
   env = suite.load(
       'dexdlo', task_name, task_kwargs={'initial_successes': 1000},
       environment_kwargs={'random_state': 7,
-                          'reshape_in_place': reshape_in_place})
+                          'recompile_mjcf_every_episode': recompile})
   spec = env.action_spec()
   actions = np.random.RandomState(1)
   record, dimensions, physics = [], [], []
@@ -148,9 +145,9 @@ def _assert_same(a, b):
 
 @pytest.mark.parametrize('task_name', ['grab_left', 'bend', 'pull'])
 def test_episodes_are_those_of_recompiling(task_name):
-  in_place, dimensions, in_place_physics = _run(task_name, True)
+  in_place, dimensions, in_place_physics = _run(task_name, False)
   recompiled, recompiled_dimensions, recompiled_physics = _run(task_name,
-                                                               False)
+                                                               True)
   # Every episode drew a new DLO, so each reset changed the model ...
   assert len(set(dimensions)) == len(dimensions)
   assert dimensions == recompiled_dimensions
@@ -162,32 +159,32 @@ def test_episodes_are_those_of_recompiling(task_name):
     _assert_same(a, b)
 
 
-def test_a_changed_structure_falls_back_to_a_recompile():
+def test_a_changed_structure_is_refused_with_what_to_do():
   env = suite.load('dexdlo', 'bend', task_kwargs={'initial_successes': 1000},
                    environment_kwargs={'random_state': 0})
   env.reset()
   physics, task = env.physics, env.task
   before = copy.copy(physics.model.ptr)
   task.dlo.bodies[3].add('site', name='extra')
-  task.dlo.set_dimensions(1.4, 0.019, 0.26)
-  assert not task.update_model_in_place(physics)
+  with pytest.raises(RuntimeError, match='recompile_mjcf_every_episode'):
+    env.reset()
   assert reshape.model_differences(physics.model.ptr, before) == []
+  # Recompiling every episode takes the new structure.
+  env = suite.load('dexdlo', 'bend', task_kwargs={'initial_successes': 1000},
+                   environment_kwargs={'random_state': 0,
+                                       'recompile_mjcf_every_episode': True})
+  env.task.dlo.bodies[3].add('site', name='extra')
   env.reset()
-  assert env.physics is not physics
   assert env.physics.model.nsite == before.nsite + 1
-  # A physics that is not the task's last compiled one is refused too.
-  other = mjcf.Physics.from_mjcf_model(task.root_entity.mjcf_model)
-  task.dlo.set_dimensions(1.41, 0.019, 0.26)
-  assert not task.update_model_in_place(other)
 
 
 def test_a_default_spring_length_is_refused():
   env = suite.load('dexdlo', 'pull', environment_kwargs={'random_state': 0})
   root = env.task.root_entity.mjcf_model
   root.default.add('default', dclass='springy').tendon.springlength = [0.5]
-  env.task.keep_compiled_model(env.physics)
+  reshaper = reshape.Reshaper(env.physics, env.task.dlo, root)
   env.task.dlo.set_dimensions(1.4, 0.019, 0.26)
-  assert not env.task.update_model_in_place(env.physics)
+  assert not reshaper.update()
 
 
 def test_recompiling_every_episode_always_recompiles():
@@ -205,10 +202,11 @@ def test_frames_are_those_of_recompiling():
   # The rendering context keeps values of the model it was made from (shadow
   # clipping and fog scale with stat.extent): an update in place frees it.
   frames = []
-  for reshape_in_place in (True, False):
+  for recompile in (False, True):
     env = suite.load('dexdlo', 'bend', task_kwargs={'initial_successes': 1000},
                      environment_kwargs={'random_state': 5,
-                                         'reshape_in_place': reshape_in_place})
+                                         'recompile_mjcf_every_episode':
+                                         recompile})
     env.reset()
     env.physics.render(48, 48, camera_id='front')
     env.reset()

@@ -18,9 +18,10 @@ Conventions (the paper is silent on these; see README "Definitions"):
 Domain randomization: the task counts its own successes, and the count sets
 how widely the DLO and the placement vary and how much noise the
 observations and actions get. What changes the compiled model (the DLO's
-radius, length and mass) is set in `initialize_episode_mjcf`, and
-`mjcf_changed` tells the environment to update the compiled model in place
-(`update_model_in_place`) or recompile; the rest (stiffness, friction,
+radius, length and mass) is set in the MJCF: by `initialize_episode_mjcf`
+when composer compiles before the episode, and otherwise by
+`initialize_episode`, which then updates the compiled model in place to what a
+compile would give (`dexdlo_suite.reshape`). The rest (stiffness, friction,
 placement) is set at run time.
 """
 
@@ -35,6 +36,7 @@ from dexdlo_suite import reshape
 from dexdlo_suite import rewards
 from dexdlo_suite.hands import shadow_hand
 from dexdlo_suite.tasks import actions
+from dexdlo_suite.tasks import config as config_module
 from dexdlo_suite.tasks import divergence
 from dexdlo_suite.tasks import measurement
 from dexdlo_suite.tasks import observations
@@ -42,14 +44,6 @@ from dexdlo_suite.tasks import placement
 
 PHYSICS_TIMESTEP = 0.002  # s: 500 Hz hand controller (paper Fig. "Policy training").
 CONTROL_TIMESTEP = 0.01  # s: 100 Hz policy (same figure).
-
-# Ablation switches (paper "Ablation Studies on Reward Function and
-# Observations"), task kwargs `reward_ablations` and `observation_ablations`
-# (`observations.OBSERVATION_ABLATIONS`).
-REWARD_ABLATIONS = (
-    'no_controlled_gating',  # r_reach's positive part without 1_controlled.
-    'no_disabled',  # no r_disabled and no disabled-state failure.
-)
 
 
 class DLOGoalTask(composer.Task):
@@ -67,7 +61,8 @@ class DLOGoalTask(composer.Task):
       initial_successes: the success count the curriculum starts from (an
         evaluation at the full ranges: 1000).
       ranges: a `randomization.Ranges`; default the paper's tables.
-      reward_ablations: names from `REWARD_ABLATIONS`, any combination.
+      reward_ablations: names from `rewards.REWARD_ABLATIONS`, any
+        combination.
       observation_ablations: names from
         `observations.OBSERVATION_ABLATIONS`, any
         combination; removed observables are absent from the observation.
@@ -78,9 +73,9 @@ class DLOGoalTask(composer.Task):
         range outside physical limits.
     """
     self._config = config
-    reward_ablations = _check_names('reward_ablations', reward_ablations,
-                                    REWARD_ABLATIONS)
-    self._observation_ablations = _check_names(
+    reward_ablations = config_module.ablation_names(
+        'reward_ablations', reward_ablations, rewards.REWARD_ABLATIONS)
+    self._observation_ablations = config_module.ablation_names(
         'observation_ablations', observation_ablations,
         observations.OBSERVATION_ABLATIONS)
     self._reach_gating = 'no_controlled_gating' not in reward_ablations
@@ -119,7 +114,6 @@ class DLOGoalTask(composer.Task):
     self._goal = np.zeros(3)
     self._step_state = None
     self._status = rewards.EpisodeStatus()
-    self._reshaper = None  # See `keep_compiled_model`.
     self._views = None  # See `_data_views`.
 
   # --- What a concrete task may add or override. ---
@@ -267,36 +261,17 @@ class DLOGoalTask(composer.Task):
     """Indices of the keypoints the observation shows."""
     return tuple(int(i) for i in self._observed_keypoints)
 
-  @property
-  def mjcf_changed(self):
-    """Whether the DLO's MJCF changed since the physics was compiled."""
-    return self._dlo_dimensions() != self._compiled_dimensions
-
   def _dlo_dimensions(self):
     return (self._dlo.length, self._dlo.radius, self._dlo.mass)
 
   # --- Compile-time bindings. ---
 
-  def keep_compiled_model(self, physics):
-    """Keeps a copy of the model just compiled, which
-    `update_model_in_place` needs; the environment calls it right after a
-    compile when it may update the model in place."""
-    self._reshaper = reshape.Reshaper(physics, self._dlo,
-                                      self.root_entity.mjcf_model)
-
-  def update_model_in_place(self, physics):
-    """Brings `physics`' model to a fresh compile of the current MJCF after
-    the DLO's dimensions changed (`dexdlo_suite.reshape`); the environment
-    then runs `after_compile` again. Returns whether it did: False (nothing
-    changed) when `physics` is not the one `keep_compiled_model` last saw or
-    the DLO's structure is not the compiled one: a recompile is needed."""
-    reshaper = self._reshaper
-    return (reshaper is not None and reshaper.model is physics.model.ptr
-            and reshaper.update())
-
   def after_compile(self, physics, random_state):
     del random_state
-    self._compiled_dimensions = self._dlo_dimensions()
+    # The model as compiled, which an episode without a compile updates in
+    # place when it draws new DLO dimensions.
+    self._compiled = reshape.CompiledModel(
+        physics, self._dlo, self.root_entity.mjcf_model, self._dlo_dimensions())
     bind = physics.bind
     self._dlo_geom_ids = np.array(bind(self._dlo.capsules).element_id)
     self._dlo_joint_ids = np.array(bind(self._dlo.joints).element_id)
@@ -323,10 +298,6 @@ class DLOGoalTask(composer.Task):
 
   # --- Episode initialisation. ---
 
-  def _hand_base_offset(self, random_state):
-    """Offset of the hand base from its default this episode, m."""
-    return self._randomizer.hand_base_offset(random_state)
-
   def initialize_episode_mjcf(self, random_state):
     self._randomizer.draw(random_state)
     parameters = self._randomizer.dlo
@@ -336,23 +307,17 @@ class DLOGoalTask(composer.Task):
   def initialize_episode(self, physics, random_state):
     randomizer = self._randomizer
     if not randomizer.drawn:
-      # An environment that skipped `initialize_episode_mjcf` this episode.
-      randomizer.draw(random_state)
-      parameters = randomizer.dlo
-      if (parameters.length, parameters.radius,
-          parameters.mass) != self._compiled_dimensions:
-        raise RuntimeError(
-            'This episode draws a new DLO length, radius or mass, which needs '
-            'a recompile: use dexdlo_suite.suite.load (or '
-            'dexdlo_suite.environment.Environment), which calls '
-            'initialize_episode_mjcf and recompiles when the model changed.')
+      # No compile before this episode (composer compiles at the first reset
+      # and, with `recompile_mjcf_every_episode`, at every reset).
+      self.initialize_episode_mjcf(random_state)
+      self._compiled.update(physics, self._dlo_dimensions())
     randomizer.drawn = False
     if randomizer.randomize:
       physics.model.jnt_stiffness[self._dlo_joint_ids] = (
           randomizer.dlo.stiffness)
       physics.model.geom_friction[self._dlo_geom_ids, 0] = (
           randomizer.dlo.friction)
-    self._hand_offset = self._hand_base_offset(random_state)
+    self._hand_offset = randomizer.hand_base_offset(random_state)
     self._place_hand(physics, self._hand_offset)
     self._place_dlo(physics, random_state)
     self._initialize_props(physics, random_state)
@@ -484,14 +449,3 @@ class DLOGoalTask(composer.Task):
     """The four reward terms of the last step."""
     return dict(self._status.reward_terms)
 
-
-def _check_names(argument, names, valid):
-  """The ablation names in `valid`'s order, or a ValueError."""
-  if isinstance(names, str):
-    names = (names,)
-  names = tuple(names)
-  unknown = [name for name in names if name not in valid]
-  if unknown:
-    raise ValueError(f'Unknown {argument} {unknown}; valid names are '
-                     f'{list(valid)} (any combination).')
-  return tuple(name for name in valid if name in names)

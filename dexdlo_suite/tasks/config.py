@@ -50,3 +50,19 @@ def _check_fields(argument, overrides, cls):
   if unknown:
     raise ValueError(f'Unknown {argument} {unknown}; valid names are '
                      f'{valid}.')
+
+
+def ablation_names(argument, names, valid):
+  """The ablation names (a name or a sequence of them) in `valid`'s order.
+
+  Raises:
+    ValueError: a name is not in `valid`; the message lists the valid ones.
+  """
+  if isinstance(names, str):
+    names = (names,)
+  names = tuple(names)
+  unknown = [name for name in names if name not in valid]
+  if unknown:
+    raise ValueError(f'Unknown {argument} {unknown}; valid names are '
+                     f'{list(valid)} (any combination).')
+  return tuple(name for name in valid if name in names)
