@@ -117,13 +117,15 @@ class Policy(typing.NamedTuple):
   step: int
 
 
-def load_checkpoint_policy(path):
-  """A checkpoint zip's deterministic policy (its mean action)."""
+def load_checkpoint_policy(path, torch_threads=None):
+  """A checkpoint zip's deterministic policy (its mean action), run with
+  `torch_threads` CPU threads (None or 0: one per core, the fastest for one
+  process alone; 1 when several share the cores)."""
   # pylint: disable=g-import-not-at-top
   from . import ppo
   import torch
   # pylint: enable=g-import-not-at-top
-  torch.set_num_threads(ppo.rollout_threads(None, n_envs=1))
+  torch.set_num_threads(ppo.rollout_threads(torch_threads or None, n_envs=1))
   state = checkpoints.load_training_state(path)
   model = checkpoints.load_ppo(path, device='cpu')
   return Policy(lambda o: model.predict(o, deterministic=True)[0],

@@ -26,6 +26,7 @@ the task (N=1000: the full ranges), where the task supports it; without it
 the task starts from the curriculum state saved in the checkpoint, if any.
 """
 
+import functools
 import json
 import os
 
@@ -53,6 +54,11 @@ _MAX_EPISODE_STEPS = flags.DEFINE_integer(
 _PROGRESS_BAR = flags.DEFINE_bool(
     'progress_bar', True, 'Show a progress bar of the episodes (rich, as '
     'training\'s); never drawn unless stdout and stderr are terminals.')
+_TORCH_THREADS = flags.DEFINE_integer(
+    'torch_threads', 0, 'torch CPU threads of a checkpoint\'s policy (0: one '
+    'per core, the fastest alone; 1 when several evaluations share the '
+    'cores, whose threads otherwise wait on each other).',
+    lower_bound=0)
 _VIDEO = flags.DEFINE_string(
     'video', None, 'Save a video of the first episode of the first '
     'checkpoint here (MP4), via dexdlo_suite.rendering.')
@@ -83,10 +89,11 @@ def _evaluate(config, curriculum_state, predict, episodes, seed,
 
 
 def evaluate_checkpoint(path, episodes, seed, initial_successes=None,
-                        max_episode_steps=None, progress_bar=False):
+                        max_episode_steps=None, progress_bar=False,
+                        torch_threads=None):
   """Runs one checkpoint; returns its summary dict (JSON-ready)."""
   from . import episodes as episodes_lib  # pylint: disable=g-import-not-at-top
-  policy = episodes_lib.load_checkpoint_policy(path)
+  policy = episodes_lib.load_checkpoint_policy(path, torch_threads)
   summary, task_kwargs = _evaluate(
       policy.config, policy.curriculum_state, policy.predict, episodes, seed,
       initial_successes, max_episode_steps, progress_bar)
@@ -178,7 +185,8 @@ def main(argv):
   for path in _CHECKPOINT.value or ():
     path = checkpoints.resolve_checkpoint(path)
     checkpoints.load_training_state(path)
-    runs.append((evaluate_checkpoint, path))
+    runs.append((functools.partial(evaluate_checkpoint,
+                                   torch_threads=_TORCH_THREADS.value), path))
   for name in _POLICY.value or ():
     if not name.startswith(pretrained.PREFIX):
       raise pretrained.UnknownPolicyError(

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from agents import checkpoints
+from agents import episodes
 from agents import metrics
 from agents import vec_envs
 from agents import curves
@@ -142,6 +143,20 @@ def test_evaluate_reads_a_checkpoint_and_writes_json(trained, tmp_path):
   assert np.isclose(summary['mean_reward'],
                     np.mean([e['reward'] for e in summary['per_episode']]))
   assert outputs[0] == outputs[1]  # Deterministic policy, seeded env.
+
+
+def test_a_checkpoint_policy_runs_on_the_threads_asked_for(trained):
+  import torch  # pylint: disable=g-import-not-at-top
+  logdir, _ = trained
+  path = checkpoints.resolve_checkpoint(logdir)
+  before = torch.get_num_threads()
+  try:
+    for threads, expected in ((1, 1), (0, len(os.sched_getaffinity(0)))):
+      policy = episodes.load_checkpoint_policy(path, threads)
+      assert torch.get_num_threads() == expected
+      assert policy.step == 3 * ROLLOUT
+  finally:
+    torch.set_num_threads(before)
 
 
 def test_evaluate_on_a_terminal_counts_episodes_and_video_frames(trained,
