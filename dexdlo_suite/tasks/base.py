@@ -124,6 +124,11 @@ class DLOGoalTask(composer.Task):
   def _initialize_props(self, physics, random_state):
     """Places task-specific props once the DLO is placed (default: none)."""
 
+  def _hand_base_offset(self, random_state):
+    """The hand base's offset from its default this episode, m (default:
+    the randomization's draw)."""
+    return self._randomizer.hand_base_offset(random_state)
+
   def _sample_goal(self, physics, random_state):
     """Returns G for this episode; called after the DLO and hand are placed."""
     raise NotImplementedError
@@ -317,7 +322,7 @@ class DLOGoalTask(composer.Task):
           randomizer.dlo.stiffness)
       physics.model.geom_friction[self._dlo_geom_ids, 0] = (
           randomizer.dlo.friction)
-    self._hand_offset = randomizer.hand_base_offset(random_state)
+    self._hand_offset = self._hand_base_offset(random_state)
     self._place_hand(physics, self._hand_offset)
     self._place_dlo(physics, random_state)
     self._initialize_props(physics, random_state)
