@@ -51,10 +51,12 @@ train: setup
 # 100 deterministic episodes at the curriculum level the run reached, 100 at
 # full randomization, the curves, the metrics and the commands that made it.
 RESULTS ?= docs/results/$(TASK)
+# Extra agents.evaluate flags, e.g. --torch_threads=1 for evaluations run side by side.
+EVAL_FLAGS ?=
 results: setup
 	mkdir -p $(RESULTS)
-	$(PY) -m agents.evaluate --checkpoint=$(LOGDIR) --episodes=100 --output=$(RESULTS)/eval.json
-	$(PY) -m agents.evaluate --checkpoint=$(LOGDIR) --episodes=100 --initial_successes=1000 --output=$(RESULTS)/eval_full_randomization.json
+	$(PY) -m agents.evaluate --checkpoint=$(LOGDIR) --episodes=100 --output=$(RESULTS)/eval.json $(EVAL_FLAGS)
+	$(PY) -m agents.evaluate --checkpoint=$(LOGDIR) --episodes=100 --initial_successes=1000 --output=$(RESULTS)/eval_full_randomization.json $(EVAL_FLAGS)
 	cp $(LOGDIR)/metrics.csv $(LOGDIR)/curves.png $(LOGDIR)/invocations.jsonl $(RESULTS)/
 
 benchmark: setup
