@@ -84,6 +84,9 @@ _PPO_BATCH_SIZE = flags.DEFINE_integer(
 _PPO_N_EPOCHS = flags.DEFINE_integer(
     'ppo_n_epochs', None, 'Deviation: PPO epochs per iteration; default: '
     'SB3\'s 10.', lower_bound=1)
+_PPO_LEARNING_RATE = flags.DEFINE_float(
+    'ppo_learning_rate', None, 'Deviation: PPO (Adam) learning rate; default: '
+    'SB3\'s 3e-4.', lower_bound=1e-12)
 _PPO_USE_SDE = flags.DEFINE_bool(
     'ppo_use_sde', False, 'Deviation: PPO with generalized state-dependent '
     'exploration (SB3 use_sde, noise resampled once per rollout) instead of '
@@ -128,6 +131,8 @@ def ppo_kwargs_from_flags():
     kwargs['batch_size'] = _PPO_BATCH_SIZE.value
   if _PPO_N_EPOCHS.value is not None:
     kwargs['n_epochs'] = _PPO_N_EPOCHS.value
+  if _PPO_LEARNING_RATE.value is not None:
+    kwargs['learning_rate'] = _PPO_LEARNING_RATE.value
   if _PPO_USE_SDE.value:
     kwargs['use_sde'] = True
   return kwargs

@@ -175,6 +175,26 @@ def test_evaluate_on_a_terminal_counts_episodes_and_video_frames(trained,
   assert 'video frames' in output and '4/4' in output
 
 
+def test_a_learning_rate_deviation_reaches_the_model_and_survives_resume(
+    tmp_path):
+  logdir = str(tmp_path / 'run')
+  args = (*FAST, '--eval_episodes=0', '--ppo_learning_rate=3e-5',
+          f'--logdir={logdir}')
+  result = _run('agents.train', *args, f'--total_steps={ROLLOUT}')
+  assert result.returncode == 0, result.stderr[-3000:]
+  result = _run('agents.train', *args, f'--total_steps={2 * ROLLOUT}',
+                '--resume')
+  assert result.returncode == 0, result.stderr[-3000:]
+  path = checkpoints.list_checkpoints(logdir)[-1][1]
+  state = checkpoints.load_training_state(path)
+  assert state['step'] == 2 * ROLLOUT
+  assert state['config']['ppo_kwargs']['learning_rate'] == 3e-5
+  from stable_baselines3 import PPO  # pylint: disable=g-import-not-at-top
+  model = PPO.load(path, device='cpu')
+  assert model.learning_rate == 3e-5
+  assert model.policy.optimizer.param_groups[0]['lr'] == pytest.approx(3e-5)
+
+
 def test_a_run_records_its_command_and_commit(trained):
   logdir, _ = trained
   with open(os.path.join(logdir, metrics.INVOCATIONS_JSONL)) as file:
