@@ -125,7 +125,7 @@ def load_checkpoint_policy(path, torch_threads=None):
   from . import ppo
   import torch
   # pylint: enable=g-import-not-at-top
-  torch.set_num_threads(ppo.rollout_threads(torch_threads or None, n_envs=1))
+  torch.set_num_threads(ppo.rollout_threads(torch_threads, n_envs=1))
   state = checkpoints.load_training_state(path)
   model = checkpoints.load_ppo(path, device='cpu')
   return Policy(lambda o: model.predict(o, deterministic=True)[0],

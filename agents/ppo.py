@@ -114,8 +114,8 @@ def rollout_threads(requested, n_envs):
 
   `requested`: a count, 0 for one per core, or None for automatic: one per
   core when the environment steps in this process (`n_envs == 1`: the other
-  cores are idle during batch-1 inference, which two threads made 2.1x
-  faster), else 1 (SubprocVecEnv workers need the cores, and OpenMP threads
+  cores are idle during batch-1 inference, which more threads speed up),
+  else 1 (SubprocVecEnv workers need the cores, and OpenMP threads
   spin-wait on them after each inference).
   """
   if requested is None:

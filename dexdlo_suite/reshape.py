@@ -1,8 +1,8 @@
 """Updates a compiled model in place when only an entity's dimensions changed.
 
 The DexDLO curriculum draws a new DLO length, radius and mass in some
-episodes; a full recompile of the scene (the hand's meshes included) costs
-55-75 ms. `Reshaper` brings the compiled `mjModel` to what a fresh compile
+episodes; a full recompile of the scene (the hand's meshes included) is
+several times slower than what follows. `Reshaper` brings the compiled `mjModel` to what a fresh compile
 of the current MJCF gives -- every array field, `opt`, `vis` and `stat`, bit
 for bit (`model_differences` is the test) -- in a few ms:
 

@@ -178,6 +178,24 @@ def test_a_changed_structure_is_refused_with_what_to_do():
   assert env.physics.model.nsite == before.nsite + 1
 
 
+def test_an_update_of_another_physics_is_refused():
+  env = suite.load('dexdlo', 'bend', environment_kwargs={'random_state': 0})
+  task = env.task
+  root = task.root_entity.mjcf_model
+  physics = mjcf.Physics.from_mjcf_model(root)
+  compiled = reshape.CompiledModel(physics, task.dlo, root, 'compiled')
+  other = mjcf.Physics.from_mjcf_model(root)
+  task.dlo.set_dimensions(1.4, 0.019, 0.26)
+  before = copy.copy(other.model.ptr)
+  with pytest.raises(RuntimeError, match='recompile_mjcf_every_episode'):
+    compiled.update(other, 'new')
+  assert reshape.model_differences(other.model.ptr, before) == []
+  compiled.update(physics, 'new')  # The compiled one is updated.
+  assert compiled.dimensions == 'new'
+  assert reshape.model_differences(
+      physics.model.ptr, _fresh_model(env)) == []
+
+
 def test_a_default_spring_length_is_refused():
   env = suite.load('dexdlo', 'pull', environment_kwargs={'random_state': 0})
   root = env.task.root_entity.mjcf_model
