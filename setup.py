@@ -47,7 +47,7 @@ setuptools.setup(
     entry_points={'console_scripts': [
         f'{script} = {AGENTS_PACKAGE}.{module}:run'
         for script, module in CONSOLE_SCRIPTS.items()]},
-    package_data={'dexdlo_suite.assets': ['*.xml', 'policies/*.npz',
+    package_data={'dexdlo_suite.assets': ['*.xml', 'gaits.json', 'policies/*.npz',
                                           'policies/*.json']},
     ext_modules=[setuptools.Extension(
         'dexdlo_suite._contact', sources=['dexdlo_suite/_contact.c'],

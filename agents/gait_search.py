@@ -11,8 +11,8 @@ episodes at full randomization (1000 initial successes).
 
 No learning and no feedback: what a gait achieves is a reference point for
 what a policy must at least do, and proof that the hand alone -- without
-external forces -- can solve the task. `tests/data/hand_gaits.json` holds
-the grab gaits this search found with its defaults.
+external forces -- can solve the task. `assets/gaits.json` holds the grab
+gaits this search found with its defaults.
 """
 
 import json

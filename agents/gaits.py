@@ -5,7 +5,14 @@ A gait drives every actuator with a sinusoid of one shared frequency: the
 target, in the actuator's range normalised to [-1, 1], is
 mean + amplitude * sin(2 pi f t + phase), clipped to [-1, 1], where t is the
 control step count times the control timestep.
+
+`assets/gaits.json` holds the grab gaits that `agents.gait_search` found
+with its defaults (`load`); `agents.train --warm_start` clones one into
+PPO's actor (`agents.warm_start`).
 """
+
+import json
+import os
 
 import numpy as np
 
@@ -18,15 +25,45 @@ MAX_FREQUENCY_HZ = 5.0
 _MIN_STD = 0.1
 
 
-def gait_action(action_spec, gait, step, control_timestep):
-  """The joint targets of `gait` at control step `step` (see module doc)."""
+def asset_path(name):
+  """`name` in the installed package's copy of `assets/` (setup.py's
+  package_data), else in a checkout's. The installed copy is looked for
+  first: installed, this module's parent folder is site-packages, whose
+  `assets/` would be another project's."""
+  import dexdlo_suite  # pylint: disable=g-import-not-at-top
+  installed = os.path.join(os.path.dirname(dexdlo_suite.__file__), 'assets')
+  if os.path.isdir(installed):
+    return os.path.join(installed, name)
+  here = os.path.dirname(os.path.abspath(__file__))
+  return os.path.join(os.path.dirname(here), 'assets', name)
+
+
+SHIPPED_GAITS = 'gaits.json'
+
+
+def load(path=None):
+  """Gaits by task name from a JSON file as `agents.gait_search --output`
+  writes it (default: the shipped `assets/gaits.json`)."""
+  with open(path or asset_path(SHIPPED_GAITS)) as file:
+    return json.load(file)
+
+
+def normalized_gait_action(gait, step, control_timestep):
+  """The joint targets of `gait` at control step `step`, in the actuators'
+  ranges normalised to [-1, 1] (the Gymnasium adapter's actions)."""
   names = hand_consts.ACTUATOR_NAMES
   mean, amplitude, phase = (np.array([gait[key][name] for name in names])
                             for key in ('mean', 'amplitude', 'phase_rad'))
   t = step * control_timestep
-  unit = np.clip(
+  return np.clip(
       mean + amplitude * np.sin(2 * np.pi * gait['frequency_hz'] * t + phase),
       -1.0, 1.0)
+
+
+def gait_action(action_spec, gait, step, control_timestep):
+  """The joint targets of `gait` at control step `step`, in the actuators'
+  units (see module doc)."""
+  unit = normalized_gait_action(gait, step, control_timestep)
   low, high = action_spec.minimum, action_spec.maximum
   return (high + low) / 2 + unit * (high - low) / 2
 

@@ -26,17 +26,9 @@ _LAYERS = ('mlp_extractor.policy_net.0', 'mlp_extractor.policy_net.2',
 
 
 def policy_dir():
-  """Where the shipped policies are: the installed package's copy of
-  `assets/policies` (setup.py's package_data), else a checkout's. The
-  installed copy is looked for first: installed, this module's parent
-  folder is site-packages, whose `assets/` would be another project's."""
-  import dexdlo_suite  # pylint: disable=g-import-not-at-top
-  installed = os.path.join(os.path.dirname(dexdlo_suite.__file__), 'assets',
-                           'policies')
-  if os.path.isdir(installed):
-    return installed
-  here = os.path.dirname(os.path.abspath(__file__))
-  return os.path.join(os.path.dirname(here), 'assets', 'policies')
+  """Where the shipped policies are (`gaits.asset_path`)."""
+  from . import gaits  # pylint: disable=g-import-not-at-top
+  return gaits.asset_path('policies')
 
 
 def shipped_tasks(directory=None):

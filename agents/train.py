@@ -91,6 +91,27 @@ _PPO_USE_SDE = flags.DEFINE_bool(
     'ppo_use_sde', False, 'Deviation: PPO with generalized state-dependent '
     'exploration (SB3 use_sde, noise resampled once per rollout) instead of '
     'independent Gaussian noise at every step; default: SB3\'s False.')
+_WARM_START = flags.DEFINE_bool(
+    'warm_start', False, 'Deviation: start PPO from a hand gait instead of '
+    'from scratch: clone the gait into the actor, then train the critic '
+    'alone for --warm_start_critic_steps (agents/warm_start.py); default: '
+    'the paper\'s start from scratch.')
+_WARM_START_GAITS = flags.DEFINE_string(
+    'warm_start_gaits', None, 'With --warm_start: an agents.gait_search '
+    'JSON file holding a gait for --task (default: the shipped '
+    'assets/gaits.json).')
+_WARM_START_EPISODES = flags.DEFINE_integer(
+    'warm_start_episodes', 30, 'With --warm_start: gait episodes at full '
+    'randomization to clone.', lower_bound=1)
+_WARM_START_EPOCHS = flags.DEFINE_integer(
+    'warm_start_epochs', 40, 'With --warm_start: epochs of behaviour '
+    'cloning over the demonstrations.', lower_bound=1)
+_WARM_START_LOG_STD = flags.DEFINE_float(
+    'warm_start_log_std', -2.0, 'With --warm_start: the cloned actor\'s '
+    'log-std (SB3 starts at 0).')
+_WARM_START_CRITIC_STEPS = flags.DEFINE_integer(
+    'warm_start_critic_steps', 10240, 'With --warm_start: environment steps '
+    'whose PPO updates train only the critic.', lower_bound=0)
 _DEVICE = flags.DEFINE_string('device', 'auto', 'torch device (SB3 default: '
                               'auto).')
 _PROGRESS_BAR = flags.DEFINE_bool('progress_bar', True,
@@ -120,6 +141,7 @@ _PIN_WORKERS = flags.DEFINE_bool(
 _PLOT = flags.DEFINE_bool('plot', True, 'Write curves.png at the end.')
 
 EVAL_SEED_OFFSET = 10_000  # the evaluation env's seed is seed + this.
+WARM_START_JSON = 'warm_start.json'  # what the demonstrations and cloning gave.
 
 
 def ppo_kwargs_from_flags():
@@ -197,6 +219,11 @@ class Trainer:
       self.model = ppo.make_ppo(self.env, seed=config['seed'],
                                 device=config['device'],
                                 **config['ppo_kwargs'])
+      if config.get('warm_start'):
+        from . import warm_start  # pylint: disable=g-import-not-at-top
+        result = warm_start.warm_start(self.model, config)
+        with open(os.path.join(self.logdir, WARM_START_JSON), 'w') as file:
+          json.dump(result, file, indent=2)
       self.last_row_step = None
       self.last_checkpoint_step = 0
       self.wall_seconds = 0.0
@@ -219,8 +246,8 @@ class Trainer:
     state = checkpoints.load_training_state(path)
     saved = state['config']
     different = [f'{k}: checkpoint {saved.get(k)!r}, flags '
-                 f'{self.config[k]!r}' for k in checkpoints.RESUME_KEYS
-                 if saved.get(k) != self.config[k]]
+                 f'{self.config.get(k)!r}' for k in checkpoints.RESUME_KEYS
+                 if saved.get(k) != self.config.get(k)]
     if different:
       raise common.UsageError(
           f'--resume: the flags differ from the checkpoint {path}: '
@@ -402,6 +429,11 @@ def _callback(trainer):
 
     def _on_rollout_end(self):
       self._set_threads('update')
+      settings = trainer.config.get('warm_start')
+      if settings:
+        from . import warm_start  # pylint: disable=g-import-not-at-top
+        warm_start.freeze_actor(
+            self.model.policy, self.num_timesteps <= settings['critic_steps'])
       self._rollout_end = time.time()
       self._timing['rollout'] += self._rollout_end - self._rollout_start
       trainer.wall_seconds += self._rollout_end - self._rollout_start
@@ -445,10 +477,31 @@ def _config_from_flags():
       checkpoint_every=_CHECKPOINT_EVERY.value,
       keep_checkpoints=_KEEP_CHECKPOINTS.value, resume=_RESUME.value,
       max_episode_steps=_MAX_EPISODE_STEPS.value,
-      ppo_kwargs=ppo_kwargs_from_flags(), device=_DEVICE.value,
+      ppo_kwargs=ppo_kwargs_from_flags(),
+      warm_start=_warm_start_from_flags(_TASK.value), device=_DEVICE.value,
       progress_bar=_PROGRESS_BAR.value, torch_threads=_TORCH_THREADS.value,
       update_threads=_UPDATE_THREADS.value, pin_workers=_PIN_WORKERS.value,
       plot=_PLOT.value)
+
+
+def _warm_start_from_flags(task):
+  """The warm start's settings, the gait itself among them (None: the
+  paper's start from scratch)."""
+  # pylint: disable=g-import-not-at-top
+  from . import common
+  from . import warm_start
+  # pylint: enable=g-import-not-at-top
+  if not _WARM_START.value:
+    return None
+  try:
+    gait = warm_start.check_gait(task, _WARM_START_GAITS.value)
+  except (OSError, ValueError) as error:
+    raise common.UsageError(f'--warm_start_gaits: {error}') from None
+  return dict(gaits_file=_WARM_START_GAITS.value or 'shipped', gait=gait,
+              episodes=_WARM_START_EPISODES.value,
+              epochs=_WARM_START_EPOCHS.value,
+              log_std=_WARM_START_LOG_STD.value,
+              critic_steps=_WARM_START_CRITIC_STEPS.value)
 
 
 def main(argv):

@@ -5,11 +5,9 @@ A pose is joint targets (rad) by actuator; `target` turns one into an action
 gait is a periodic target per actuator (`agents.gaits`).
 """
 
-import json
-import os
-
 import numpy as np
 
+from agents import gaits
 from dexdlo_suite.hands import shadow_hand_constants as hand_consts
 
 # A hook: the four fingers flexed at the knuckle and curled (J3 and the
@@ -29,11 +27,8 @@ def target(env, joint_targets):
 
 
 def load_gaits():
-  """Open-loop periodic hand gaits by task (`data/hand_gaits.json`), as
-  `python -m agents.gait_search --task=<task>
-  --output=tests/data/hand_gaits.json` finds them: play one with
-  `agents.gaits.gait_action`."""
-  with open(os.path.join(os.path.dirname(__file__), 'data',
-                         'hand_gaits.json')) as f:
-    return json.load(f)
+  """Open-loop periodic hand gaits by task, the shipped `assets/gaits.json`
+  (`python -m agents.gait_search --task=<task> --output=assets/gaits.json`
+  finds them): play one with `agents.gaits.gait_action`."""
+  return gaits.load()
 

@@ -72,6 +72,7 @@ def _tracked_files():
 def _asset_files():
   """The files setup.py's package_data ships from assets/."""
   names = glob.glob(os.path.join(_REPO, 'assets', '*.xml'))
+  names += glob.glob(os.path.join(_REPO, 'assets', 'gaits.json'))
   for pattern in ('*.npz', '*.json'):
     names += glob.glob(os.path.join(_REPO, 'assets', 'policies', pattern))
   return sorted(os.path.relpath(name, os.path.join(_REPO, 'assets'))
