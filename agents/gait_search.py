@@ -70,13 +70,10 @@ def main(argv):
     print(f'full randomization: {successes} of {len(results)} episodes '
           f'succeed; {results}')
   if _OUTPUT.value:
-    gaits = {}
-    if os.path.exists(_OUTPUT.value):
-      with open(_OUTPUT.value) as f:
-        gaits = json.load(f)
-    gaits[_TASK.value] = gait
+    found = gaits.load(_OUTPUT.value) if os.path.exists(_OUTPUT.value) else {}
+    found[_TASK.value] = gait
     with open(_OUTPUT.value, 'w') as f:
-      json.dump(gaits, f, indent=1)
+      json.dump(found, f, indent=1)
     print(f'Wrote {_OUTPUT.value}')
 
 

@@ -346,6 +346,10 @@ def test_plot_over_seeds_aligns_steps(tmp_path):
      'does not accept'),
     ('agents.train', ('--total_steps=10',), '--task'),
     ('agents.train', ('--task=pull', '--device=bogus'), 'not a torch device'),
+    ('agents.train', ('--task=pull', '--warm_start'), "no gait for 'pull'"),
+    ('agents.train', ('--task=grab_left', '--warm_start',
+                      '--warm_start_gaits=/nonexistent.json'),
+     'No such file'),
     ('agents.evaluate', ('--checkpoint=/nonexistent/run',), 'neither'),
 ])
 def test_bad_flags_exit_with_a_clear_message(module, args, message, tmp_path):
