@@ -27,6 +27,11 @@ _POLICY = flags.DEFINE_string(
     'policy', 'zero', "'zero' (hold the initial open pose), 'random' "
     '(uniform joint targets) or the path of a trained checkpoint.')
 _EPISODES = flags.DEFINE_integer('episodes', 1, 'Episodes in the video.')
+_INITIAL_SUCCESSES = flags.DEFINE_integer(
+    'initial_successes', None, 'The curriculum level the episodes start at '
+    '(the task\'s initial_successes; 1000: full randomization). Default: the '
+    'task\'s, 0, where the grab and pull tasks randomize nothing and every '
+    'episode is the same.', lower_bound=0)
 _SEED = flags.DEFINE_integer('seed', 0, 'Seed of the environment and of '
                              'the random policy.')
 _CAMERA = flags.DEFINE_string(
@@ -152,7 +157,9 @@ def main(argv):
   _validate_flags(suite.TASK_NAMES)
   backend = rendering.select_backend()
   rendering.check_environment()  # PYOPENGL_PLATFORM must agree with it.
-  env = suite.load('dexdlo', _TASK.value,
+  task_kwargs = ({} if _INITIAL_SUCCESSES.value is None
+                 else {'initial_successes': _INITIAL_SUCCESSES.value})
+  env = suite.load('dexdlo', _TASK.value, task_kwargs=task_kwargs,
                    environment_kwargs={'random_state': _SEED.value})
   policy_seed = _SEED.value + 1  # Independent of the environment's draws.
   try:

@@ -432,6 +432,33 @@ def test_binary_writes_video_and_snapshot(tmp_path):
   assert Image.open(snapshot).size == (64, 48)
 
 
+def _rendered_episodes(tmp_path, *flags):
+  """The per-episode lines `agents.render` prints for two zero-policy
+  episodes of grab_right."""
+  env = dict(os.environ, PYTHONPATH=_REPO)
+  result = subprocess.run(
+      [sys.executable, '-m', 'agents.render', '--task=grab_right',
+       '--policy=zero', '--width=32', '--height=32', '--fps=10',
+       '--max_steps=3', '--episodes=2', f'--output={tmp_path / "v.mp4"}',
+       *flags],
+      env=env, cwd=_REPO, capture_output=True, text=True, timeout=300,
+      check=False)
+  assert result.returncode == 0, result.stderr
+  lines = [line.split(':', 1)[1] for line in result.stdout.splitlines()
+           if line.strip().startswith('episode ')]
+  assert len(lines) == 2
+  return lines
+
+
+@needs_gl
+def test_binary_renders_at_the_curriculum_level_asked_for(tmp_path):
+  # At 0 successes grab_right randomizes nothing: both episodes are one.
+  first, second = _rendered_episodes(tmp_path)
+  assert first == second
+  first, second = _rendered_episodes(tmp_path, '--initial_successes=1000')
+  assert first != second
+
+
 @needs_gl
 @pytest.mark.parametrize('flag, message', [
     ('--camera=fisheye', 'valid cameras are front, wide, top, side, multi'),
