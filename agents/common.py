@@ -1,8 +1,8 @@
 """What the binaries in agents/ share beyond checkpoints, metrics, episodes
 and environments (agents.checkpoints, agents.metrics, agents.episodes,
 agents.vec_envs): the error a binary reports as one line, task keyword
-arguments parsed from JSON and checked against the task, and the output
-directories the binaries write to.
+arguments parsed from JSON and checked against the task, the output
+directories the binaries write to, and where the shipped assets are.
 """
 
 import json
@@ -78,3 +78,19 @@ def _ancestors(path):
     if parent == path:
       return
     path = parent
+
+
+# --- Shipped assets. ---
+
+
+def asset_path(name):
+  """`name` in the installed package's copy of `assets/` (setup.py's
+  package_data), else in a checkout's. The installed copy is looked for
+  first: installed, this module's parent folder is site-packages, whose
+  `assets/` would be another project's."""
+  import dexdlo_suite  # pylint: disable=g-import-not-at-top
+  installed = os.path.join(os.path.dirname(dexdlo_suite.__file__), 'assets')
+  if os.path.isdir(installed):
+    return os.path.join(installed, name)
+  here = os.path.dirname(os.path.abspath(__file__))
+  return os.path.join(os.path.dirname(here), 'assets', name)

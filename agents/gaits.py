@@ -12,11 +12,12 @@ PPO's actor (`agents.warm_start`).
 """
 
 import json
-import os
 
 import numpy as np
 
 from dexdlo_suite.hands import shadow_hand_constants as hand_consts
+
+from . import common
 
 MIN_FREQUENCY_HZ = 1.0
 MAX_FREQUENCY_HZ = 5.0
@@ -25,26 +26,13 @@ MAX_FREQUENCY_HZ = 5.0
 _MIN_STD = 0.1
 
 
-def asset_path(name):
-  """`name` in the installed package's copy of `assets/` (setup.py's
-  package_data), else in a checkout's. The installed copy is looked for
-  first: installed, this module's parent folder is site-packages, whose
-  `assets/` would be another project's."""
-  import dexdlo_suite  # pylint: disable=g-import-not-at-top
-  installed = os.path.join(os.path.dirname(dexdlo_suite.__file__), 'assets')
-  if os.path.isdir(installed):
-    return os.path.join(installed, name)
-  here = os.path.dirname(os.path.abspath(__file__))
-  return os.path.join(os.path.dirname(here), 'assets', name)
-
-
 SHIPPED_GAITS = 'gaits.json'
 
 
 def load(path=None):
   """Gaits by task name from a JSON file as `agents.gait_search --output`
   writes it (default: the shipped `assets/gaits.json`)."""
-  with open(path or asset_path(SHIPPED_GAITS)) as file:
+  with open(path or common.asset_path(SHIPPED_GAITS)) as file:
     return json.load(file)
 
 

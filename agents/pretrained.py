@@ -26,9 +26,9 @@ _LAYERS = ('mlp_extractor.policy_net.0', 'mlp_extractor.policy_net.2',
 
 
 def policy_dir():
-  """Where the shipped policies are (`gaits.asset_path`)."""
-  from . import gaits  # pylint: disable=g-import-not-at-top
-  return gaits.asset_path('policies')
+  """Where the shipped policies are (`common.asset_path`)."""
+  from . import common  # pylint: disable=g-import-not-at-top
+  return common.asset_path('policies')
 
 
 def shipped_tasks(directory=None):

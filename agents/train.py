@@ -496,7 +496,8 @@ def _warm_start_from_flags(task):
   try:
     gait = warm_start.check_gait(task, _WARM_START_GAITS.value)
   except (OSError, ValueError) as error:
-    raise common.UsageError(f'--warm_start_gaits: {error}') from None
+    flag = '--warm_start_gaits' if _WARM_START_GAITS.value else '--warm_start'
+    raise common.UsageError(f'{flag}: {error}') from None
   return dict(gaits_file=_WARM_START_GAITS.value or 'shipped', gait=gait,
               episodes=_WARM_START_EPISODES.value,
               epochs=_WARM_START_EPOCHS.value,
