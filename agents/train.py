@@ -487,12 +487,12 @@ def _config_from_flags():
 def _warm_start_from_flags(task):
   """The warm start's settings, the gait itself among them (None: the
   paper's start from scratch)."""
+  if not _WARM_START.value:
+    return None
   # pylint: disable=g-import-not-at-top
   from . import common
   from . import warm_start
   # pylint: enable=g-import-not-at-top
-  if not _WARM_START.value:
-    return None
   try:
     gait = warm_start.check_gait(task, _WARM_START_GAITS.value)
   except (OSError, ValueError) as error:

@@ -44,8 +44,8 @@ def demonstrations(env, gait, episodes, seed):
   stacked observations, the normalised actions and how many succeeded."""
   observations, actions, successes = [], [], 0
   control_timestep = env.unwrapped.dm_env.control_timestep()
-  observation, _ = env.reset(seed=seed)
-  for _ in range(episodes):
+  for episode in range(episodes):
+    observation, _ = env.reset(seed=seed if episode == 0 else None)
     step, done, info = 0, False, {}
     while not done:
       action = gaits.normalized_gait_action(gait, step, control_timestep)
@@ -56,7 +56,6 @@ def demonstrations(env, gait, episodes, seed):
       done = terminated or truncated
       step += 1
     successes += bool(info.get('is_success'))
-    observation, _ = env.reset()
   return (np.asarray(observations, np.float32),
           np.asarray(actions, np.float32), successes)
 
@@ -67,17 +66,21 @@ def actor_mean(policy, observations):
   return policy.action_net(policy.mlp_extractor.forward_actor(features))
 
 
+def _actor_parameters(policy):
+  """The actor's mean network: its hidden layers and its action layer."""
+  return (list(policy.mlp_extractor.policy_net.parameters())
+          + list(policy.action_net.parameters()))
+
+
 def clone(policy, observations, actions, epochs, log_std, seed):
   """Fits the actor's mean to `actions` by mean squared error; sets its
   log-std. The minibatch order comes from `seed` (torch's global RNG, which
   PPO draws its actions from, is not touched). Returns the final epoch's
   mean squared error."""
-  parameters = (list(policy.mlp_extractor.policy_net.parameters())
-                + list(policy.action_net.parameters()))
-  optimizer = torch.optim.Adam(parameters, lr=CLONE_LEARNING_RATE)
+  optimizer = torch.optim.Adam(_actor_parameters(policy),
+                               lr=CLONE_LEARNING_RATE)
   random_state = np.random.default_rng(seed)
   inputs, targets = torch.as_tensor(observations), torch.as_tensor(actions)
-  loss_sum = count = 0.0
   for _ in range(epochs):
     loss_sum = count = 0.0
     for batch in np.array_split(random_state.permutation(len(inputs)),
@@ -97,9 +100,7 @@ def clone(policy, observations, actions, epochs, log_std, seed):
 def freeze_actor(policy, frozen):
   """Stops (or restarts) the gradients of the actor's mean and log-std, so
   that PPO's update trains only the critic while `frozen`."""
-  for parameter in (list(policy.mlp_extractor.policy_net.parameters())
-                    + list(policy.action_net.parameters())
-                    + [policy.log_std]):
+  for parameter in _actor_parameters(policy) + [policy.log_std]:
     parameter.requires_grad_(not frozen)
 
 
@@ -141,4 +142,3 @@ def check_gait(task, path):
         f'has: {", ".join(sorted(available)) or "none"} (find one with '
         f'python -m agents.gait_search --task={task} --output=<file>).')
   return available[task]
-
