@@ -12,7 +12,7 @@ export MUJOCO_GL
 TASK ?= grab_right
 DEMO_DIR ?= runs/demo
 
-.PHONY: setup test test-long demo benchmark train results clean
+.PHONY: setup test test-long demo benchmark train results pull-gait clean
 
 $(VENV)/.installed: setup.py dexdlo_suite/_contact.c
 	$(PYTHON) -m venv $(VENV)
@@ -58,6 +58,16 @@ results: setup
 	$(PY) -m agents.evaluate --checkpoint=$(LOGDIR) --episodes=100 --output=$(RESULTS)/eval.json $(EVAL_FLAGS)
 	$(PY) -m agents.evaluate --checkpoint=$(LOGDIR) --episodes=100 --initial_successes=1000 --output=$(RESULTS)/eval_full_randomization.json $(EVAL_FLAGS)
 	cp $(LOGDIR)/metrics.csv $(LOGDIR)/curves.png $(LOGDIR)/invocations.jsonl $(RESULTS)/
+
+# The shipped pull gait (assets/gaits.json): a search from the grab_right
+# gait at 0.1 kg, each next weight's search starting from the last one's best.
+GAIT_DIR ?= runs/gaits
+pull-gait: setup
+	mkdir -p $(GAIT_DIR)
+	$(PY) -m agents.gait_search --task=pull --task_kwargs='{"weight_mass": 0.1}' --start=grab_right --iterations=15 --episode_steps=1000 --evaluate_episodes=0 --output=$(GAIT_DIR)/pull_0.1.json
+	$(PY) -m agents.gait_search --task=pull --task_kwargs='{"weight_mass": 0.2}' --start=pull --start_gaits=$(GAIT_DIR)/pull_0.1.json --iterations=15 --episode_steps=1000 --evaluate_episodes=0 --output=$(GAIT_DIR)/pull_0.2.json
+	$(PY) -m agents.gait_search --task=pull --task_kwargs='{"weight_mass": 0.3}' --start=pull --start_gaits=$(GAIT_DIR)/pull_0.2.json --iterations=15 --episode_steps=1000 --evaluate_episodes=0 --output=$(GAIT_DIR)/pull_0.3.json
+	$(PY) -m agents.gait_search --task=pull --task_kwargs='{"weight_mass": 0.4}' --start=pull --start_gaits=$(GAIT_DIR)/pull_0.3.json --iterations=15 --episode_steps=1500 --output=$(GAIT_DIR)/pull_0.4.json
 
 benchmark: setup
 	$(PY) -m agents.benchmark

@@ -24,6 +24,7 @@ import numpy as np
 
 from dexdlo_suite import suite
 
+from . import common
 from . import gaits
 
 _TASK = flags.DEFINE_enum('task', None, suite.TASK_NAMES,
@@ -41,6 +42,19 @@ _SEED = flags.DEFINE_integer('seed', 0, 'Seed of the search.')
 _EVALUATE_EPISODES = flags.DEFINE_integer(
     'evaluate_episodes', 10, 'Full-length episodes at full randomization '
     'that the best gait is played on.', lower_bound=0)
+_TASK_KWARGS = flags.DEFINE_string(
+    'task_kwargs', '{}', 'Task keyword arguments as a JSON object, used for '
+    'the search and the evaluation alike, e.g. \'{"weight_mass": 0.15}\' '
+    '(pull).')
+_START = flags.DEFINE_string(
+    'start', None, 'Start the search around this task\'s gait in '
+    '--start_gaits, e.g. grab_right, instead of at N(0, 1).')
+_START_GAITS = flags.DEFINE_string(
+    'start_gaits', None, 'Gaits JSON file that --start is read from '
+    '(default: the shipped assets/gaits.json).')
+_START_STD = flags.DEFINE_float(
+    'start_std', 0.3, 'With --start: the search distribution\'s first '
+    'std, in the search\'s parameters.', lower_bound=0.0)
 _OUTPUT = flags.DEFINE_string('output', None, 'JSON file to write the best '
                               'gait to, under the task\'s name (merged into '
                               'the file if it exists).')
@@ -52,17 +66,35 @@ def main(argv):
   if _ELITE.value > _POPULATION.value:
     raise app.UsageError(f'--elite ({_ELITE.value}) must be at most '
                          f'--population ({_POPULATION.value}).')
-  env = suite.load('dexdlo', _TASK.value, task_kwargs={'randomize': False},
+  task_kwargs = common.parse_task_kwargs(_TASK_KWARGS.value)
+  for key in ('randomize', 'initial_successes'):
+    if key in task_kwargs:
+      raise common.UsageError(
+          f'--task_kwargs may not set {key!r}: the search runs without '
+          'randomization and the evaluation at 1000 initial successes.')
+  common.check_task(_TASK.value, task_kwargs)
+  env = suite.load('dexdlo', _TASK.value,
+                   task_kwargs=dict(task_kwargs, randomize=False),
                    environment_kwargs={'random_state': _SEED.value})
+  start = None
+  if _START.value:
+    found = gaits.load(_START_GAITS.value)
+    if _START.value not in found:
+      raise common.UsageError(
+          f'--start={_START.value}: {_START_GAITS.value or "assets/gaits.json"}'
+          f' has no gait for it; it has {sorted(found)}.')
+    start = found[_START.value]
   gait, result = gaits.search(env, np.random.default_rng(_SEED.value),
-                        _ITERATIONS.value, _POPULATION.value, _ELITE.value,
-                        _EPISODE_STEPS.value)
+                              _ITERATIONS.value, _POPULATION.value,
+                              _ELITE.value, _EPISODE_STEPS.value,
+                              start=start, start_std=_START_STD.value)
   print(f'best gait, {_EPISODE_STEPS.value} steps without randomization: '
         f'{result}')
   print(f'full episode: {gaits.play(env, gait)}')
   if _EVALUATE_EPISODES.value:
     randomized = suite.load(
-        'dexdlo', _TASK.value, task_kwargs={'initial_successes': 1000},
+        'dexdlo', _TASK.value,
+        task_kwargs=dict(task_kwargs, initial_successes=1000),
         environment_kwargs={'random_state': _SEED.value})
     results = [gaits.play(randomized, gait)
                for _ in range(_EVALUATE_EPISODES.value)]

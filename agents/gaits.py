@@ -21,8 +21,8 @@ from . import common
 
 MIN_FREQUENCY_HZ = 1.0
 MAX_FREQUENCY_HZ = 5.0
-# The search distribution: N(0, 1) at the start, and the elite's std plus
-# this much after each iteration, so that it never collapses.
+# The search distribution's std: the elite's plus this much after each
+# iteration, so that it never collapses.
 _MIN_STD = 0.1
 
 
@@ -70,6 +70,20 @@ def gait_from_parameters(theta):
   }
 
 
+def parameters_from_gait(gait):
+  """The search's 61 numbers of `gait` (the inverse of
+  `gait_from_parameters`; means and amplitudes at +-1 map to +-3)."""
+  names = hand_consts.ACTUATOR_NAMES
+  unit = lambda key: np.arctanh(np.clip(
+      [gait[key][name] for name in names], -0.995, 0.995))
+  fraction = np.clip((gait['frequency_hz'] - MIN_FREQUENCY_HZ)
+                     / (MAX_FREQUENCY_HZ - MIN_FREQUENCY_HZ), 1e-3, 1 - 1e-3)
+  return np.concatenate([
+      unit('mean'), unit('amplitude'),
+      [gait['phase_rad'][name] for name in names],
+      [np.log(fraction / (1.0 - fraction))]])
+
+
 def play(env, gait, max_steps=None):
   """One episode of `gait`: its return, steps, success and failure."""
   timestep = env.reset()
@@ -85,11 +99,13 @@ def play(env, gait, max_steps=None):
 
 
 def search(env, random_state, iterations, population, elite, episode_steps,
-           log=print):
+           log=print, start=None, start_std=1.0):
   """The cross-entropy method over gait parameters; the best gait found
-  and its search result."""
+  and its search result. The search distribution starts at N(0, 1), or
+  around the gait `start` with std `start_std`."""
   dim = 3 * hand_consts.NUM_ACTUATORS + 1
-  mean, std = np.zeros(dim), np.ones(dim)
+  mean = np.zeros(dim) if start is None else parameters_from_gait(start)
+  std = np.full(dim, 1.0 if start is None else start_std)
   best = None
   for iteration in range(iterations):
     thetas = mean + std * random_state.standard_normal((population, dim))

@@ -116,6 +116,10 @@ def test_unknown_task_lists_the_valid_ones(module, args):
     ('evaluate', ('--checkpoint=x', '--episodes=0'), '--episodes=0'),
     ('evaluate', ('--episodes=1',), 'Error: give --checkpoint'),
     ('plot', ('--logdirs=x', 'extra'), "Unexpected arguments ['extra']"),
+    ('gait_search', ('--task=pull', '--task_kwargs={"randomize": true}'),
+     "may not set 'randomize'"),
+    ('gait_search', ('--task=pull', '--task_kwargs={"weight_mass": 5}'),
+     'weight mass must be in (0, 0.4] kg'),
 ])
 def test_bad_flag_values_are_one_message(module, args, message):
   _assert_one_message(_run(module, *args), message)

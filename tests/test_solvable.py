@@ -86,6 +86,42 @@ def test_an_oracle_solves_the_task(task_name):
             > task.config.floor_height + 0.05)
 
 
+def _pull_held_in_the_hook(weight_mass, steps):
+  """X's closest approach to G and the weight's rise, m, with the hand held
+  in the hook and no external force."""
+  env = suite.load('dexdlo', 'pull',
+                   task_kwargs={'randomize': False, 'weight_mass': weight_mass},
+                   environment_kwargs={'random_state': 0})
+  task, action = env.task, poses.target(env, HOOK)
+  timestep = env.reset()
+  physics = env.physics
+  start = float(physics.bind(task.weight.body).xpos[2])
+  closest = task.step_state.distance
+  for _ in range(steps):
+    if timestep.last():
+      break
+    timestep = env.step(action)
+    closest = min(closest, task.step_state.distance)
+  return closest, float(physics.bind(task.weight.body).xpos[2]) - start
+
+
+def test_the_dlos_own_weight_pulls_against_a_light_weight_only():
+  """At the curriculum's first weight (0.01 kg) the DLO (0.25 kg) drapes
+  over the hand, both its parts hanging: the one on the pulley's side lifts
+  the weight to the pulley and swings X more than 0.1 m closer to G with no
+  pull. At the paper's heaviest (0.4 kg) the weight drags X away instead.
+  The two balance near 0.1 kg (BUILD_NOTES, "Pull: the DLO's own weight")."""
+  start = suite.load('dexdlo', 'pull', task_kwargs={'randomize': False})
+  start.reset()
+  start_distance = start.task.step_state.distance
+  closest, lift = _pull_held_in_the_hook(0.01, 150)
+  assert start_distance - closest > 0.1
+  assert lift > 0.3
+  closest, lift = _pull_held_in_the_hook(0.4, 150)
+  assert closest == pytest.approx(start_distance, abs=0.005)
+  assert lift < -0.05
+
+
 @pytest.mark.parametrize('task_name', sorted(PAPER_DISTANCES))
 def test_x_starts_the_papers_distance_plus_d_from_g(task_name):
   env = suite.load('dexdlo', task_name, task_kwargs={'randomize': False},
@@ -200,18 +236,24 @@ def test_zero_and_random_policies_rarely_succeed(task_name, policy,
   assert successes <= 1
 
 
-@pytest.mark.parametrize('task_name', ['grab_right', 'grab_left'])
-def test_the_hand_alone_grabs_and_the_papers_reward_pays_it(task_name):
+@pytest.mark.parametrize('task_name', ['grab_right', 'grab_left', 'pull'])
+def test_the_hand_alone_solves_the_task_and_the_papers_reward_pays_it(
+    task_name):
   """No external force: an open-loop periodic gait of the hand (a stored
-  search result, `poses.load_gaits`) slides X into the palm, keeps the DLO
+  search result, `poses.load_gaits`) slides X into the palm -- in pull
+  against the paper's heaviest weight, 0.4 kg, lifting it -- keeps the DLO
   between thumb and index finger while doing so, and earns a positive
-  return under the paper's reward. A policy can learn the grabs."""
+  return under the paper's reward. A policy can learn these tasks."""
   gait = poses.load_gaits()[task_name]
   env = suite.load('dexdlo', task_name, task_kwargs={'randomize': False},
                    environment_kwargs={'random_state': 0})
   task = env.task
   timestep = env.reset()
   start = task.step_state.distance
+  if task_name == 'pull':
+    weight = env.physics.bind(task.weight.body)
+    assert task.weight_mass(env.physics) == pytest.approx(0.4)
+    weight_start = float(weight.xpos[2])
   episode_return, controlled, step = 0.0, 0, 0
   while not timestep.last():
     timestep = env.step(gaits.gait_action(
@@ -225,6 +267,8 @@ def test_the_hand_alone_grabs_and_the_papers_reward_pays_it(task_name):
   # The success bonus (100) is not what makes it positive: the reach terms
   # alone pay more than they cost.
   assert episode_return - task.config.reward_weights.success > 0
+  if task_name == 'pull':
+    assert float(weight.xpos[2]) - weight_start > 0.25
 
 
 def test_the_gait_search_is_seeded_and_keeps_its_best():
@@ -240,3 +284,24 @@ def test_the_gait_search_is_seeded_and_keeps_its_best():
   assert (gaits.MIN_FREQUENCY_HZ <= gait['frequency_hz']
           <= gaits.MAX_FREQUENCY_HZ)
 
+
+
+def test_a_search_started_at_a_gait_begins_from_that_gait():
+  """`--start`: the search's first distribution is centred on the given
+  gait; with no spread its every sample is that gait (up to the clipping
+  of means and amplitudes at +-0.995)."""
+  start = poses.load_gaits()['grab_right']
+  env = suite.load('dexdlo', 'pull', task_kwargs={'randomize': False},
+                   environment_kwargs={'random_state': 0})
+  gait, result = gaits.search(env, np.random.default_rng(0), iterations=1,
+                              population=2, elite=1, episode_steps=10,
+                              log=lambda line: None, start=start,
+                              start_std=0.0)
+  for key in ('mean', 'amplitude', 'phase_rad'):
+    for name, value in start[key].items():
+      assert gait[key][name] == pytest.approx(value, abs=5e-3), (key, name)
+  assert gait['frequency_hz'] == pytest.approx(start['frequency_hz'])
+  played = gaits.play(env, start, 10)
+  assert result['steps'] == played['steps'] == 10
+  assert result['episode_return'] == pytest.approx(played['episode_return'],
+                                                   abs=1e-3)

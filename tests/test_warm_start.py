@@ -25,11 +25,11 @@ def _env():
   return vec_envs.make_env(TASK, {'randomize': False}, STEPS)
 
 
-def test_the_shipped_gaits_cover_the_grabs_and_nothing_else():
-  assert sorted(gaits.load()) == ['grab_left', 'grab_right']
-  with pytest.raises(ValueError, match=r"no gait for 'pull'; it has: "
-                     r'grab_left, grab_right'):
-    warm_start.check_gait('pull', None)
+def test_a_task_without_a_shipped_gait_is_named_with_those_that_have_one():
+  assert sorted(gaits.load()) == ['grab_left', 'grab_right', 'pull']
+  with pytest.raises(ValueError, match=r"no gait for 'end_tip_control'; it "
+                     r'has: grab_left, grab_right, pull'):
+    warm_start.check_gait('end_tip_control', None)
 
 
 def test_demonstrations_are_the_gait_from_each_episode_start():
