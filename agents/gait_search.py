@@ -12,7 +12,8 @@ episodes at full randomization (1000 initial successes).
 No learning and no feedback: what a gait achieves is a reference point for
 what a policy must at least do, and proof that the hand alone -- without
 external forces -- can solve the task. `assets/gaits.json` holds the grab
-gaits this search found with its defaults.
+gaits this search found with its defaults, and the pull gait that
+`make pull-gait` finds weight by weight (`--task_kwargs`, `--start`).
 """
 
 import json
