@@ -7,8 +7,9 @@ mean + amplitude * sin(2 pi f t + phase), clipped to [-1, 1], where t is the
 control step count times the control timestep.
 
 `assets/gaits.json` holds the grab gaits that `agents.gait_search` found
-with its defaults and the pull gait of `make pull-gait` (`load`); `agents.train --warm_start` clones one into
-PPO's actor (`agents.warm_start`).
+with its defaults and the pull gait of `make pull-gait` (`load`);
+`agents.train --warm_start` clones one into PPO's actor
+(`agents.warm_start`).
 """
 
 import json
