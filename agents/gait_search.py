@@ -79,12 +79,10 @@ def main(argv):
                    environment_kwargs={'random_state': _SEED.value})
   start = None
   if _START.value:
-    found = gaits.load(_START_GAITS.value)
-    if _START.value not in found:
-      raise common.UsageError(
-          f'--start={_START.value}: {_START_GAITS.value or "assets/gaits.json"}'
-          f' has no gait for it; it has {sorted(found)}.')
-    start = found[_START.value]
+    try:
+      start = gaits.check_gait(_START.value, _START_GAITS.value)
+    except ValueError as error:
+      raise common.UsageError(f'--start: {error}') from None
   gait, result = gaits.search(env, np.random.default_rng(_SEED.value),
                               _ITERATIONS.value, _POPULATION.value,
                               _ELITE.value, _EPISODE_STEPS.value,

@@ -37,6 +37,18 @@ def load(path=None):
     return json.load(file)
 
 
+def check_gait(task, path):
+  """The gait for `task` in the gaits file `path` (None: the shipped one),
+  or a ValueError that says which tasks the file has."""
+  available = load(path)
+  if task not in available:
+    raise ValueError(
+        f'{path or "the shipped gaits file"} has no gait for {task!r}; it '
+        f'has: {", ".join(sorted(available)) or "none"} (find one with '
+        f'python -m agents.gait_search --task={task} --output=<file>).')
+  return available[task]
+
+
 def normalized_gait_action(gait, step, control_timestep):
   """The joint targets of `gait` at control step `step`, in the actuators'
   ranges normalised to [-1, 1] (the Gymnasium adapter's actions)."""

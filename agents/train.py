@@ -491,10 +491,10 @@ def _warm_start_from_flags(task):
     return None
   # pylint: disable=g-import-not-at-top
   from . import common
-  from . import warm_start
+  from . import gaits
   # pylint: enable=g-import-not-at-top
   try:
-    gait = warm_start.check_gait(task, _WARM_START_GAITS.value)
+    gait = gaits.check_gait(task, _WARM_START_GAITS.value)
   except (OSError, ValueError) as error:
     flag = '--warm_start_gaits' if _WARM_START_GAITS.value else '--warm_start'
     raise common.UsageError(f'{flag}: {error}') from None

@@ -131,14 +131,3 @@ def warm_start(model, config, log=print):
   return dict(steps=len(actions), successes=successes,
               mean_squared_error=error)
 
-
-def check_gait(task, path):
-  """The gait for `task` in the gaits file `path` (None: the shipped one),
-  or a ValueError that says which tasks the file has."""
-  available = gaits.load(path)
-  if task not in available:
-    raise ValueError(
-        f'{path or "the shipped gaits file"} has no gait for {task!r}; it '
-        f'has: {", ".join(sorted(available)) or "none"} (find one with '
-        f'python -m agents.gait_search --task={task} --output=<file>).')
-  return available[task]

@@ -121,7 +121,8 @@ def test_unknown_task_lists_the_valid_ones(module, args):
     ('gait_search', ('--task=pull', '--task_kwargs={"weight_mass": 5}'),
      'weight mass must be in (0, 0.4] kg'),
     ('gait_search', ('--task=pull', '--start=end_tip_control'),
-     "has no gait for it; it has ['grab_left', 'grab_right', 'pull']"),
+     "--start: the shipped gaits file has no gait for 'end_tip_control'; it "
+     'has: grab_left, grab_right, pull'),
 ])
 def test_bad_flag_values_are_one_message(module, args, message):
   _assert_one_message(_run(module, *args), message)

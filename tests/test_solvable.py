@@ -87,8 +87,8 @@ def test_an_oracle_solves_the_task(task_name):
 
 
 def _pull_held_in_the_hook(weight_mass, steps):
-  """X's closest approach to G and the weight's rise, m, with the hand held
-  in the hook and no external force."""
+  """How much nearer G than at its start X comes at its closest, and the
+  weight's rise, m, with the hand held in the hook and no external force."""
   env = suite.load('dexdlo', 'pull',
                    task_kwargs={'randomize': False, 'weight_mass': weight_mass},
                    environment_kwargs={'random_state': 0})
@@ -96,13 +96,14 @@ def _pull_held_in_the_hook(weight_mass, steps):
   timestep = env.reset()
   physics = env.physics
   start = float(physics.bind(task.weight.body).xpos[2])
-  closest = task.step_state.distance
+  start_distance = closest = task.step_state.distance
   for _ in range(steps):
     if timestep.last():
       break
     timestep = env.step(action)
     closest = min(closest, task.step_state.distance)
-  return closest, float(physics.bind(task.weight.body).xpos[2]) - start
+  return (start_distance - closest,
+          float(physics.bind(task.weight.body).xpos[2]) - start)
 
 
 def test_the_dlos_own_weight_pulls_against_a_light_weight_only():
@@ -111,14 +112,11 @@ def test_the_dlos_own_weight_pulls_against_a_light_weight_only():
   the weight to the pulley and swings X more than 0.1 m closer to G with no
   pull. At the paper's heaviest (0.4 kg) the weight drags X away instead.
   The two balance near 0.1 kg (BUILD_NOTES, "Pull: the DLO's own weight")."""
-  start = suite.load('dexdlo', 'pull', task_kwargs={'randomize': False})
-  start.reset()
-  start_distance = start.task.step_state.distance
-  closest, lift = _pull_held_in_the_hook(0.01, 150)
-  assert start_distance - closest > 0.1
+  approach, lift = _pull_held_in_the_hook(0.01, 150)
+  assert approach > 0.1
   assert lift > 0.3
-  closest, lift = _pull_held_in_the_hook(0.4, 150)
-  assert closest == pytest.approx(start_distance, abs=0.005)
+  approach, lift = _pull_held_in_the_hook(0.4, 150)
+  assert approach == pytest.approx(0.0, abs=0.005)
   assert lift < -0.05
 
 

@@ -29,7 +29,7 @@ def test_a_task_without_a_shipped_gait_is_named_with_those_that_have_one():
   assert sorted(gaits.load()) == ['grab_left', 'grab_right', 'pull']
   with pytest.raises(ValueError, match=r"no gait for 'end_tip_control'; it "
                      r'has: grab_left, grab_right, pull'):
-    warm_start.check_gait('end_tip_control', None)
+    gaits.check_gait('end_tip_control', None)
 
 
 def test_demonstrations_are_the_gait_from_each_episode_start():
@@ -165,6 +165,6 @@ def test_a_searched_gait_is_written_where_a_warm_start_reads_it(tmp_path):
   assert result.returncode == 0, result.stderr[-3000:]
   found = gaits.load(output)
   assert found['grab_right'] == gaits.load()['grab_right']
-  gait = warm_start.check_gait(TASK, output)
+  gait = gaits.check_gait(TASK, output)
   assert 1.0 <= gait['frequency_hz'] <= 5.0
   assert sorted(gait['mean']) == sorted(gaits.load()[TASK]['mean'])
