@@ -8,6 +8,7 @@
   environment (`policy_from_checkpoint`).
 """
 
+import collections
 import typing
 
 import numpy as np
@@ -62,15 +63,32 @@ def run_episodes(env, predict, episodes, seed=None, on_episode=None):
   return results
 
 
+# How an episode can end, in the order summaries list them: success, a
+# failure reason (`rewards.StepStatus.failure_reason`), or the step limit.
+OUTCOMES = ('success', 'dropped', 'disabled_too_long', 'physics_divergence',
+            'step_limit')
+
+
+def episode_outcome(result):
+  """How an episode ended, one of `OUTCOMES`."""
+  if result['success']:
+    return 'success'
+  if result['failure']:
+    return result['failure_reason']
+  return 'step_limit'
+
+
 def summarize_episodes(results):
   """Success rate, mean/std reward, mean length, mean time to success,
-  mean distance X moved toward G (all episodes, and the successful ones)."""
+  mean distance X moved toward G (all episodes, and the successful ones),
+  and `outcomes`: how many episodes ended each way (`episode_outcome`)."""
   nan = float('nan')
   if not results:
     return dict(episodes=0, success_rate=nan, mean_reward=nan,
                 std_reward=nan, mean_length=nan, mean_time_to_success_s=nan,
                 mean_distance_moved_m=nan,
-                mean_distance_moved_in_success_m=nan)
+                mean_distance_moved_in_success_m=nan, outcomes={})
+  outcomes = collections.Counter(episode_outcome(r) for r in results)
   rewards = np.array([r['reward'] for r in results])
   times = [r['time_to_success_s'] for r in results if r['success']]
   return dict(
@@ -84,7 +102,9 @@ def summarize_episodes(results):
           [r['distance_moved_m'] for r in results])),
       mean_distance_moved_in_success_m=float(np.mean(
           [r['distance_moved_m'] for r in results if r['success']]))
-      if times else nan)
+      if times else nan,
+      outcomes={o: outcomes[o] for o in sorted(
+          outcomes, key=lambda o: (OUTCOMES + (o,)).index(o))})
 
 
 def policy_from_checkpoint(path, dm_env):

@@ -15,7 +15,8 @@ over the successful episodes (the paper reports 1.9 s for grab right, 0.8 s
 for grab left, 13.5 s for pulling 0.4 kg). Distance moved = X's true
 distance to G at reset minus at the episode's end, m, averaged over all
 episodes (the JSON also has it over the successful ones; the paper reports
-0.6 m, 0.35 m and 0.3 m).
+0.6 m, 0.35 m and 0.3 m). Outcomes = how many episodes succeeded, dropped
+the DLO, stayed disabled too long, diverged or ran to the step limit.
 
 Progress: a bar counts each checkpoint's episodes (and the video's frames)
 when stdout and stderr are terminals (agents.progress); piped or redirected
@@ -141,7 +142,7 @@ def save_video(path, predict, config, task_kwargs, seed, max_steps=None,
 
 def format_table(summaries):
   header = ('task', 'step', 'episodes', 'success rate', 'mean reward',
-            'time to success (s)', 'distance moved (m)')
+            'time to success (s)', 'distance moved (m)', 'outcomes')
   rows = [header]
   number = lambda value, digits: ('n/a' if value != value
                                   else f'{value:.{digits}f}')
@@ -150,7 +151,9 @@ def format_table(summaries):
                  f'{s["success_rate"]:.2f}',
                  f'{s["mean_reward"]:.1f} +- {s["std_reward"]:.1f}',
                  number(s['mean_time_to_success_s'], 2),
-                 number(s['mean_distance_moved_m'], 3)))
+                 number(s['mean_distance_moved_m'], 3),
+                 ', '.join(f'{n} {outcome}'
+                           for outcome, n in s['outcomes'].items())))
   widths = [max(len(r[i]) for r in rows) for i in range(len(header))]
   lines = ['  '.join(c.ljust(w) for c, w in zip(r, widths)) for r in rows]
   lines.insert(1, '  '.join('-' * w for w in widths))

@@ -222,6 +222,29 @@ def test_evaluation_reports_the_distance_x_moved_toward_g(trained, tmp_path):
   assert episodes[0]['start_distance_m'] == pytest.approx(0.71, abs=0.02)
   assert summary['mean_distance_moved_m'] == pytest.approx(
       np.mean([e['distance_moved_m'] for e in episodes]))
+  assert sum(summary['outcomes'].values()) == 2
+  assert 'outcomes' in result.stdout
+
+
+def _episode(success=False, failure_reason=None, truncated=False):
+  return dict(reward=0.0, length=10, success=success,
+              failure=failure_reason is not None,
+              failure_reason=failure_reason, truncated=truncated,
+              time_to_success_s=0.1 if success else None,
+              start_distance_m=0.5, end_distance_m=0.4, distance_moved_m=0.1)
+
+
+def test_a_summary_counts_how_the_episodes_ended():
+  results = ([_episode(truncated=True)] * 3 + [_episode(success=True)] * 2
+             + [_episode(failure_reason='dropped')] * 4
+             + [_episode(failure_reason='disabled_too_long')])
+  summary = episodes.summarize_episodes(results)
+  assert summary['outcomes'] == {'success': 2, 'dropped': 4,
+                                 'disabled_too_long': 1, 'step_limit': 3}
+  assert list(summary['outcomes']) == ['success', 'dropped',
+                                       'disabled_too_long', 'step_limit']
+  assert summary['success_rate'] == pytest.approx(0.2)
+  assert episodes.summarize_episodes([])['outcomes'] == {}
 
 
 def test_a_shipped_policy_acts_as_its_checkpoint(trained, tmp_path):
