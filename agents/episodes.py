@@ -104,7 +104,8 @@ def summarize_episodes(results):
           [r['distance_moved_m'] for r in results if r['success']]))
       if times else nan,
       outcomes={o: outcomes[o] for o in sorted(
-          outcomes, key=lambda o: (OUTCOMES + (o,)).index(o))})
+          outcomes, key=lambda o: OUTCOMES.index(o) if o in OUTCOMES
+          else len(OUTCOMES))})
 
 
 def policy_from_checkpoint(path, dm_env):
