@@ -300,6 +300,28 @@ def test_placement_varies_within_its_range():
   assert len({tuple(o) for o in offsets}) == 4
 
 
+@pytest.mark.parametrize('task', ['grab_left', 'pull'])
+def test_the_dlo_starts_at_the_same_place_on_a_shifted_hand(task):
+  # The paper's "10 cm above the hand palm" holds in every episode: the
+  # hand-base shift moves the DLO, the pulley and the weight with the hand.
+  fixed = rnd.Ranges(dlo_joint_angle=rnd.Range(0.0, 0.0),
+                     radius=rnd.Range(dlo_module.RADIUS, 0.0),
+                     length=rnd.Range(dlo_module.LENGTH, 0.0))
+  env = _load(task, initial_successes=1000, ranges=fixed)
+  offsets, on_hand = [], []
+  for _ in range(3):
+    env.reset()
+    task_, physics = env.task, env.physics
+    offsets.append(task_.hand_base_offset)
+    palm = task_.palm_position(physics)
+    placed = task_.step_keypoints(physics)[task_.config.placement_keypoint]
+    props = ([physics.bind(task_.pulley.string_site).xpos - palm]
+             if task == 'pull' else [])
+    on_hand.append(np.concatenate([placed - palm] + props))
+  assert np.linalg.norm(offsets[1] - offsets[0]) > 0.01
+  np.testing.assert_allclose(on_hand, [on_hand[0]] * 3, atol=1e-9)
+
+
 def test_randomize_false_and_below_ten_are_the_plain_task():
   actions = [np.full(20, 0.1 * i) for i in range(3)]
 

@@ -286,8 +286,9 @@ class DLOGoalTask(composer.Task):
         self._observed_keypoints)
     self._keypoint_ids = self._measurement.keypoint_ids
     self._palm_id = self._measurement.palm_id
-    # Palm position with the hand at its default base and in its initial
-    # pose: the reference of every task's DLO placement.
+    # Palm and knuckle with the hand at its default base and in its initial
+    # pose: with the episode's base offset added, the reference of every
+    # task's DLO placement (`upper_palm_position`).
     physics.forward()
     self._nominal_palm = physics.data.site_xpos[self._palm_id].copy()
     self._nominal_knuckle = physics.data.site_xpos[
@@ -346,9 +347,14 @@ class DLOGoalTask(composer.Task):
 
   def upper_palm_position(self):
     """Where the DLO's axis is placed over the hand, before the lift
-    (`placement.upper_palm_position`; world frame, m)."""
+    (`placement.upper_palm_position`; world frame, m). It moves with this
+    episode's hand-base offset: the DLO starts at the same place on the
+    hand in every episode, and the shift moves the hand and everything
+    placed from it (DLO, anchor, pulley, weight, goal) against the floor
+    and the world frame of the observations (README "Definitions")."""
     return placement.upper_palm_position(
-        self._nominal_palm, self._nominal_knuckle,
+        self._nominal_palm + self._hand_offset,
+        self._nominal_knuckle + self._hand_offset,
         self._hand.finger_direction, self._dlo.radius)
 
   def dlo_start_tip(self):

@@ -21,8 +21,8 @@ def upper_palm_position(palm, knuckle, finger_direction, dlo_radius):
   the index knuckle (the FFJ3 joint centre, the palm's upper edge) plus one
   DLO radius, so that the DLO comes to lie against the knuckles, over the
   web between the thumb and the index finger. `palm` and `knuckle`: the
-  palm site and the index knuckle with the hand at its default base and in
-  its initial pose (world frame, m)."""
+  palm site and the index knuckle with the hand in its initial pose at this
+  episode's base (world frame, m)."""
   to_knuckle = (knuckle - palm).dot(finger_direction)
   return palm + (to_knuckle + dlo_radius) * finger_direction
 
