@@ -300,24 +300,26 @@ def test_placement_varies_within_its_range():
   assert len({tuple(o) for o in offsets}) == 4
 
 
-@pytest.mark.parametrize('task', ['grab_left', 'pull'])
-def test_the_dlo_starts_at_the_same_place_on_a_shifted_hand(task):
+@pytest.mark.parametrize('task_name', ['grab_left', 'pull', 'end_tip_control'])
+def test_the_dlo_starts_at_the_same_place_on_a_shifted_hand(task_name):
   # The paper's "10 cm above the hand palm" holds in every episode: the
-  # hand-base shift moves the DLO, the pulley and the weight with the hand.
+  # hand-base shift moves the DLO (an anchored one by its anchor), the
+  # pulley and the weight with the hand.
   fixed = rnd.Ranges(dlo_joint_angle=rnd.Range(0.0, 0.0),
                      radius=rnd.Range(dlo_module.RADIUS, 0.0),
                      length=rnd.Range(dlo_module.LENGTH, 0.0))
-  env = _load(task, initial_successes=1000, ranges=fixed)
+  env = _load(task_name, initial_successes=1000, ranges=fixed)
   offsets, on_hand = [], []
   for _ in range(3):
     env.reset()
-    task_, physics = env.task, env.physics
-    offsets.append(task_.hand_base_offset)
-    palm = task_.palm_position(physics)
-    placed = task_.step_keypoints(physics)[task_.config.placement_keypoint]
-    props = ([physics.bind(task_.pulley.string_site).xpos - palm]
-             if task == 'pull' else [])
-    on_hand.append(np.concatenate([placed - palm] + props))
+    task, physics = env.task, env.physics
+    offsets.append(task.hand_base_offset)
+    palm = task.palm_position(physics)
+    placed = [task.step_keypoints(physics)[task.config.placement_keypoint]]
+    if task_name == 'pull':
+      placed += [physics.bind(task.pulley.string_site).xpos,
+                 physics.bind(task.weight.hook_site).xpos]
+    on_hand.append(np.concatenate([p - palm for p in placed]))
   assert np.linalg.norm(offsets[1] - offsets[0]) > 0.01
   np.testing.assert_allclose(on_hand, [on_hand[0]] * 3, atol=1e-9)
 
