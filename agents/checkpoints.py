@@ -26,7 +26,15 @@ CHECKPOINT_FORMAT = 1
 _CHECKPOINT_RE = re.compile(r'^ckpt_(\d+)\.zip$')
 # The training settings a resumed run must share with its checkpoint.
 RESUME_KEYS = ('task', 'task_kwargs', 'n_envs', 'max_episode_steps',
-               'ppo_kwargs', 'seed', 'warm_start')
+               'ppo_kwargs', 'seed', 'warm_start', 'normalize')
+# The value of a setting that a configuration written before it existed
+# lacks: the behaviour it had then.
+_ABSENT = {'normalize': 'none'}
+
+
+def setting(config, key):
+  """`config[key]`, or the value it stands for when the key is absent."""
+  return config.get(key, _ABSENT.get(key))
 
 
 def checkpoint_dir(logdir):
@@ -114,7 +122,7 @@ def finished_step(config):
   if not checkpoints or checkpoints[-1][0] < config['total_steps']:
     return None
   saved = load_training_state(checkpoints[-1][1])['config']
-  if any(saved.get(key) != config.get(key) for key in RESUME_KEYS):
+  if any(setting(saved, key) != setting(config, key) for key in RESUME_KEYS):
     return None
   return checkpoints[-1][0]
 

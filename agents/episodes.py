@@ -112,10 +112,18 @@ def policy_from_checkpoint(path, dm_env):
   """A `TimeStep -> joint targets` callable running a PPO checkpoint on a
   DexDLO composer environment (deterministic actions, the adapter's frame
   stack and action scaling). `path`: a checkpoint file or a log directory."""
-  model = checkpoints.load_ppo(checkpoints.resolve_checkpoint(path),
-                               device='cpu')
-  return gym_env.DmEnvPolicy(
-      dm_env, lambda o: model.predict(o, deterministic=True)[0])
+  path = checkpoints.resolve_checkpoint(path)
+  return gym_env.DmEnvPolicy(dm_env, checkpoint_predict(
+      checkpoints.load_ppo(path, device='cpu'),
+      checkpoints.load_training_state(path)))
+
+
+def checkpoint_predict(model, state):
+  """A checkpoint's deterministic policy: its observation normalization
+  (`agents.normalization`), then the actor's mean action."""
+  from . import normalization  # pylint: disable=g-import-not-at-top
+  normalize = normalization.normalizer(state.get('normalization'))
+  return lambda o: model.predict(normalize(o), deterministic=True)[0]
 
 
 def _evaluation_task_kwargs(config, initial_successes):
@@ -149,9 +157,8 @@ def load_checkpoint_policy(path, torch_threads=None):
   torch.set_num_threads(ppo.rollout_threads(torch_threads, n_envs=1))
   state = checkpoints.load_training_state(path)
   model = checkpoints.load_ppo(path, device='cpu')
-  return Policy(lambda o: model.predict(o, deterministic=True)[0],
-                state['config'], state['rng']['curricula'][0], path,
-                state['step'])
+  return Policy(checkpoint_predict(model, state), state['config'],
+                state['rng']['curricula'][0], path, state['step'])
 
 
 def load_pretrained_policy(name):

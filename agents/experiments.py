@@ -42,12 +42,19 @@ ERROR_TXT = 'error.txt'
 RAY_DIR = 'ray'  # Ray Tune's storage_path: experiment state, trial results.
 
 
+_NO_SETTINGS = types.MappingProxyType({})
+
+
 @dataclasses.dataclass(frozen=True)
 class Condition:
-  """One arm of an experiment: `task_kwargs` on top of the task's own."""
+  """One arm of an experiment: `task_kwargs` on top of the task's own, and
+  `train_settings`, agents.train's settings that differ from the paper's
+  (by their config names: `normalize`)."""
   name: str  # --conditions and the trial folder.
   label: str  # the figure's legend.
   task_kwargs: types.MappingProxyType = dataclasses.field(compare=False)
+  train_settings: types.MappingProxyType = dataclasses.field(
+      default_factory=lambda: _NO_SETTINGS, compare=False)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -61,8 +68,9 @@ class Experiment:
     return next(c for c in self.conditions if c.name == name)
 
 
-def _condition(name, label, **task_kwargs):
-  return Condition(name, label, types.MappingProxyType(task_kwargs))
+def _condition(name, label, train_settings=None, **task_kwargs):
+  return Condition(name, label, types.MappingProxyType(task_kwargs),
+                   types.MappingProxyType(dict(train_settings or {})))
 
 
 FULL = _condition('full', 'full')
@@ -93,6 +101,39 @@ def _observation_ablation(*groups):
                     '−' + ''.join(groups),
                     observation_ablations=[OBSERVATION_GROUPS[g]
                                            for g in groups])
+
+
+# The readings of what the paper leaves open (dexdlo_suite.tasks.config
+# TaskConfig; docs/tasks.md "Definitions"), each against today's default:
+# name -> (label, config_overrides).
+TASK_READINGS = {
+    'vertical': ('vertical disabled surface',
+                 dict(disabled_surface='vertical')),
+    'smooth': ('overlapping capsules', dict(dlo_capsules='overlapping')),
+    'contact': ("the hand's contact", dict(dlo_contact='hand')),
+    'joint_limit': ('0.4 rad from the joint angle',
+                    dict(target_limit='joint_angle')),
+}
+NORMALIZED = 'normalized'  # agents.train --normalize=observation_and_reward.
+
+
+def combination(*names):
+  """The condition of readings `names` (of `TASK_READINGS`, and
+  `NORMALIZED`), named by them joined with '+' in the order given."""
+  overrides, labels = {}, []
+  for name in names:
+    if name != NORMALIZED:
+      label, reading = TASK_READINGS[name]
+      overrides.update(reading)
+      labels.append(label)
+  normalized = NORMALIZED in names
+  if normalized:
+    labels.append('VecNormalize (obs, reward)')
+  kwargs = dict(config_overrides=overrides) if overrides else {}
+  return _condition(
+      '+'.join(names), ', '.join(labels),
+      train_settings=dict(normalize='observation_and_reward')
+      if normalized else None, **kwargs)
 
 
 def _registry(*experiments):
@@ -129,6 +170,17 @@ EXPERIMENTS = _registry(
          _observation_ablation('②'), _observation_ablation('③'),
          _observation_ablation('①', '②'),
          _observation_ablation('①', '②', '③'))),
+    Experiment(
+        'from_scratch', 'Sec. IV-B, Fig. 5: what lets the paper\'s PPO learn '
+        'the grabs and pull from scratch: the readings of what the paper '
+        'leaves open, one at a time and together, and VecNormalize',
+        ('grab_left', 'grab_right', 'pull'),
+        (_condition('paper', 'paper'), combination(NORMALIZED),
+         *(combination(name) for name in TASK_READINGS),
+         combination('joint_limit', NORMALIZED),
+         combination('vertical', 'smooth', 'joint_limit', NORMALIZED),
+         combination(*TASK_READINGS), combination(*TASK_READINGS,
+                                                  NORMALIZED))),
 )
 
 
@@ -223,7 +275,9 @@ def train_config(trial, root, settings):
       eval_episodes=settings.eval_episodes,
       checkpoint_every=settings.checkpoint_every, keep_checkpoints=2,
       resume=True, max_episode_steps=settings.max_episode_steps,
-      ppo_kwargs=dict(settings.ppo_kwargs), device='cpu', progress_bar=False,
+      ppo_kwargs=dict(settings.ppo_kwargs),
+      normalize=trial.condition.train_settings.get('normalize', 'none'),
+      device='cpu', progress_bar=False,
       torch_threads=settings.cpus_per_trial,
       update_threads=settings.cpus_per_trial, pin_workers=True, plot=True)
 
@@ -248,6 +302,8 @@ def train_command(config):
     command.append(f'--max_episode_steps={config["max_episode_steps"]}')
   for key, value in sorted(config['ppo_kwargs'].items()):
     command.append(f'--{_PPO_FLAGS[key]}={value}')
+  if config['normalize'] != 'none':
+    command.append(f'--normalize={config["normalize"]}')
   return command
 
 
@@ -315,6 +371,13 @@ SUMMARY_COLUMNS = (
     'final_eval_mean_reward',
     'final_train_mean_reward',  # training episodes since the previous row.
     'final_eval_time_to_success_s',  # mean over its successful episodes.
+    # What explains the outcome, over all training steps: the successful
+    # training episodes, the shares of steps in the controlled and disabled
+    # states, and X's mean move toward G per training episode (m).
+    'train_successes',
+    'train_controlled_share',
+    'train_disabled_share',
+    'train_mean_distance_moved_m',
     'wall_seconds',  # training and evaluation time (metrics.csv), resumes
                      # summed, the work a kill lost not counted.
     'error',  # failed: the exception (the traceback is in error.txt).
@@ -327,6 +390,9 @@ def summary_row(trial, root, total_steps, error=None):
   failed (None: it did not)."""
   logdir = trial.logdir(root)
   rows = trial_metrics(logdir)
+  previous = 0.0
+  for row in rows:  # The training steps each row covers.
+    row['step_weight'], previous = row['step'] - previous, row['step']
   nan = math.nan
   last = rows[-1] if rows else {}
   evaluated = [r for r in rows if not math.isnan(r['eval_success_rate'])]
@@ -348,10 +414,32 @@ def summary_row(trial, root, total_steps, error=None):
       final_train_mean_reward=last.get('train_mean_reward', nan),
       final_eval_time_to_success_s=last.get('eval_mean_time_to_success_s',
                                             nan),
+      **_training_indicators(rows),
       wall_seconds=(last.get('wall_seconds', 0.0)
                     + sum(r['eval_seconds'] for r in rows
                           if not math.isnan(r['eval_seconds']))),
       error=error or '', logdir=os.path.relpath(logdir, root))
+
+
+def _training_indicators(rows):
+  """The summary's training columns from a trial's metrics rows (rows
+  written before a column existed count as missing)."""
+  nan = math.nan
+
+  def total(column, weight):
+    pairs = [(r.get(column, nan), r[weight]) for r in rows]
+    pairs = [(v, w) for v, w in pairs if not math.isnan(v) and w > 0]
+    weights = sum(w for _, w in pairs)
+    return sum(v * w for v, w in pairs) / weights if weights else nan
+
+  episodes = [r for r in rows if r['train_episodes'] > 0]
+  return dict(
+      train_successes=int(round(sum(
+          r['train_success_rate'] * r['train_episodes'] for r in episodes))),
+      train_controlled_share=total('train_controlled_share', 'step_weight'),
+      train_disabled_share=total('train_disabled_share', 'step_weight'),
+      train_mean_distance_moved_m=total('train_mean_distance_moved_m',
+                                        'train_episodes'))
 
 
 def write_summary(trials, root, total_steps, errors):

@@ -25,6 +25,13 @@ METRICS_COLUMNS = (
     'train_mean_reward',  # their mean return.
     'train_success_rate',
     'train_mean_length',  # control steps.
+    # What explains a training outcome, over the training steps since the
+    # previous row: the shares of steps in the controlled and disabled
+    # states, and X's mean move toward G per ended episode (m, from its
+    # first step's distance to its last's).
+    'train_controlled_share',
+    'train_disabled_share',
+    'train_mean_distance_moved_m',
     'eval_episodes',
     'eval_success_rate',
     'eval_mean_reward',

@@ -39,6 +39,7 @@ from stable_baselines3.common import policies
 import torch
 
 NET_ARCH = (1024, 512, 128)  # hidden units, paper Sec. "DexDLO Framework".
+SB3_GAMMA = 0.99  # SB3 PPO's default discount.
 SB3_ADAM_EPS = 1e-5  # what SB3's ActorCriticPolicy passes to Adam by default.
 # Observations per batched critic pass: 2048 x 1024 activations, ~8 MB.
 _VALUE_CHUNK = 2048

@@ -20,6 +20,8 @@ from absl import app
 from absl import flags
 import numpy as np
 
+from . import normalization
+
 PREFIX = 'pretrained:'
 _LAYERS = ('mlp_extractor.policy_net.0', 'mlp_extractor.policy_net.2',
            'mlp_extractor.policy_net.4', 'action_net')
@@ -49,6 +51,13 @@ class PretrainedPolicy:
   deterministic action in [-1, 1]."""
 
   def __init__(self, weights, metadata):
+    # The observation normalization of the run (agents.normalization),
+    # when it had one.
+    self._normalization = (
+        (np.asarray(weights['obs_mean'], np.float64),
+         np.sqrt(np.asarray(weights['obs_var'], np.float64)
+                 + normalization.EPSILON))
+        if 'obs_mean' in weights else None)
     self._layers = [(np.asarray(weights[f'{name}.weight'], np.float32),
                      np.asarray(weights[f'{name}.bias'], np.float32))
                     for name in _LAYERS]
@@ -59,6 +68,10 @@ class PretrainedPolicy:
     return self.metadata['task']
 
   def __call__(self, observation):
+    if self._normalization is not None:
+      mean, scale = self._normalization
+      observation = np.clip((observation - mean) / scale,
+                            -normalization.CLIP, normalization.CLIP)
     hidden = np.asarray(observation, np.float32)
     for weight, bias in self._layers[:-1]:
       hidden = np.maximum(hidden @ weight.T + bias, 0.0)
@@ -97,6 +110,9 @@ def export(checkpoint, directory, eval_json=None, source=None):
   parameters = model.policy.state_dict()
   weights = {f'{name}.{kind}': parameters[f'{name}.{kind}'].numpy().astype(
       np.float16) for name in _LAYERS for kind in ('weight', 'bias')}
+  if state.get('normalization') is not None:
+    weights.update(obs_mean=state['normalization']['obs_mean'],
+                   obs_var=state['normalization']['obs_var'])
   curricula = state['rng'].get('curricula') or [None]
   metadata = dict(
       task=config['task'], task_kwargs=config['task_kwargs'],

@@ -34,6 +34,7 @@ from absl import flags
 from dexdlo_suite import suite
 
 from . import defaults
+from . import normalization
 
 _TASK = flags.DEFINE_enum('task', None, suite.TASK_NAMES, 'Task to train.')
 _TOTAL_STEPS = flags.DEFINE_integer(
@@ -91,6 +92,12 @@ _PPO_USE_SDE = flags.DEFINE_bool(
     'ppo_use_sde', False, 'Deviation: PPO with generalized state-dependent '
     'exploration (SB3 use_sde, noise resampled once per rollout) instead of '
     'independent Gaussian noise at every step; default: SB3\'s False.')
+_NORMALIZE = flags.DEFINE_enum(
+    'normalize', 'none', normalization.NORMALIZATIONS, 'Deviation: '
+    'normalize the observation, or the observation and the reward, with '
+    'SB3\'s VecNormalize (running statistics, saved in the checkpoints and '
+    'used by agents.evaluate, agents.render and the shipped policies); '
+    'default: the paper\'s raw observation and reward.')
 _WARM_START = flags.DEFINE_bool(
     'warm_start', False, 'Deviation: start PPO from a hand gait instead of '
     'from scratch: clone the gait into the actor, then train the critic '
@@ -194,9 +201,11 @@ class Trainer:
 
     factory = vec_envs.env_factory(config['task'], config['task_kwargs'],
                                    config['max_episode_steps'])
-    self.env = vec_envs.make_vec_env(
-        factory, config['n_envs'], config['seed'],
-        pin_workers=config.get('pin_workers', True))
+    self.env = normalization.wrap(
+        vec_envs.make_vec_env(factory, config['n_envs'], config['seed'],
+                              pin_workers=config.get('pin_workers', True)),
+        config.get('normalize', 'none'),
+        config['ppo_kwargs'].get('gamma', ppo.SB3_GAMMA))
     self.eval_env = factory()
     self.eval_seed = config['seed'] + EVAL_SEED_OFFSET
     self.eval_env_seeded = False
@@ -245,9 +254,11 @@ class Trainer:
     common, checkpoints = self._common, self._checkpoints
     state = checkpoints.load_training_state(path)
     saved = state['config']
-    different = [f'{k}: checkpoint {saved.get(k)!r}, flags '
-                 f'{self.config.get(k)!r}' for k in checkpoints.RESUME_KEYS
-                 if saved.get(k) != self.config.get(k)]
+    different = [f'{k}: checkpoint {checkpoints.setting(saved, k)!r}, '
+                 f'flags {checkpoints.setting(self.config, k)!r}'
+                 for k in checkpoints.RESUME_KEYS
+                 if checkpoints.setting(saved, k)
+                 != checkpoints.setting(self.config, k)]
     if different:
       raise common.UsageError(
           f'--resume: the flags differ from the checkpoint {path}: '
@@ -259,6 +270,7 @@ class Trainer:
           f'{path}: SB3 step counter {self.model.num_timesteps} != '
           f'{state["step"]}.')
     self._restore_rng(state['rng'])
+    normalization.restore(self.env, state.get('normalization'))
     self.state = state
     self.last_row_step = state['last_row_step']
     self.last_checkpoint_step = state['step']
@@ -285,7 +297,7 @@ class Trainer:
     self.model.action_space.np_random.bit_generator.state = (
         rng['action_space'])
     # PPO.load seeded the envs' next reset; the saved states replace that.
-    self.env._reset_seeds()  # pylint: disable=protected-access
+    normalization.inner(self.env)._reset_seeds()  # pylint: disable=protected-access
     for index, env_state in enumerate(rng['envs']):
       self.env.env_method('set_rng_state', env_state, indices=[index])
     for index, curriculum in enumerate(rng['curricula']):
@@ -302,7 +314,9 @@ class Trainer:
     each evaluation at the training env 0's curriculum level."""
     self.eval_env.set_curriculum_state(
         self.env.env_method('get_curriculum_state', indices=[0])[0])
-    predict = lambda o: self.model.predict(o, deterministic=True)[0]
+    normalize = normalization.normalizer(normalization.state(self.env))
+    predict = lambda o: self.model.predict(normalize(o),
+                                           deterministic=True)[0]
     results = self._episodes.run_episodes(
         self.eval_env, predict, self.config['eval_episodes'],
         seed=None if self.eval_env_seeded else self.eval_seed)
@@ -328,6 +342,12 @@ class Trainer:
                             if episodes else nan),
         train_mean_length=(np.mean([e['l'] for e in episodes])
                            if episodes else nan),
+        train_controlled_share=(timing['controlled'] / timing['steps']
+                                if timing['steps'] else nan),
+        train_disabled_share=(timing['disabled'] / timing['steps']
+                              if timing['steps'] else nan),
+        train_mean_distance_moved_m=(
+            np.mean([e['moved'] for e in episodes]) if episodes else nan),
         eval_episodes=summary['episodes'],
         eval_success_rate=summary['success_rate'],
         eval_mean_reward=summary['mean_reward'],
@@ -354,7 +374,8 @@ class Trainer:
   def checkpoint(self, step):
     state = dict(format=self._checkpoints.CHECKPOINT_FORMAT, step=step,
                  config=self.config, last_row_step=self.last_row_step,
-                 wall_seconds=self.wall_seconds, rng=self._rng_state())
+                 wall_seconds=self.wall_seconds, rng=self._rng_state(),
+                 normalization=normalization.state(self.env))
     path = self._checkpoints.save_checkpoint(
         self.model, state, self.logdir, step,
         keep=self.config['keep_checkpoints'])
@@ -391,7 +412,8 @@ def _callback(trainer):
 
     def _on_training_start(self):
       self._episodes = []
-      self._timing = dict(rollout=0.0, update=0.0, eval=0.0, steps=0)
+      self._timing = _new_timing()
+      self._first_distance = [None] * trainer.config['n_envs']
       self._rollout_end = None
       self._rollout_start = None
       self._steps_at_rollout_start = self.num_timesteps
@@ -420,11 +442,20 @@ def _callback(trainer):
       self._steps_at_rollout_start = self.num_timesteps
 
     def _on_step(self):
-      for done, info in zip(self.locals['dones'], self.locals['infos']):
-        if done and 'episode' in info:
-          self._episodes.append(dict(r=info['episode']['r'],
-                                     l=info['episode']['l'],
-                                     success=bool(info.get('is_success'))))
+      timing, first = self._timing, self._first_distance
+      for index, (done, info) in enumerate(zip(self.locals['dones'],
+                                               self.locals['infos'])):
+        timing['controlled'] += info['controlled']
+        timing['disabled'] += info['disabled']
+        if first[index] is None:
+          first[index] = info['goal_distance']
+        if done:
+          if 'episode' in info:
+            self._episodes.append(dict(
+                r=info['episode']['r'], l=info['episode']['l'],
+                success=bool(info.get('is_success')),
+                moved=first[index] - info['goal_distance']))
+          first[index] = None
       return True
 
     def _on_rollout_end(self):
@@ -454,13 +485,20 @@ def _callback(trainer):
           final and step > last):
         trainer.log_row(step, self._episodes, self._timing)
         self._episodes = []
-        self._timing = dict(rollout=0.0, update=0.0, eval=0.0, steps=0)
+        self._timing = _new_timing()
       every = trainer.config['checkpoint_every']
       last = trainer.last_checkpoint_step
       if step > last and (step // every > last // every or final):
         trainer.checkpoint(step)
 
   return TrainingCallback()
+
+
+def _new_timing():
+  """What the callback counts between two metrics rows: seconds by phase,
+  training steps, and steps in the controlled and disabled states."""
+  return dict(rollout=0.0, update=0.0, eval=0.0, steps=0, controlled=0,
+              disabled=0)
 
 
 def _config_from_flags():
@@ -477,7 +515,7 @@ def _config_from_flags():
       checkpoint_every=_CHECKPOINT_EVERY.value,
       keep_checkpoints=_KEEP_CHECKPOINTS.value, resume=_RESUME.value,
       max_episode_steps=_MAX_EPISODE_STEPS.value,
-      ppo_kwargs=ppo_kwargs_from_flags(),
+      ppo_kwargs=ppo_kwargs_from_flags(), normalize=_NORMALIZE.value,
       warm_start=_warm_start_from_flags(_TASK.value), device=_DEVICE.value,
       progress_bar=_PROGRESS_BAR.value, torch_threads=_TORCH_THREADS.value,
       update_threads=_UPDATE_THREADS.value, pin_workers=_PIN_WORKERS.value,

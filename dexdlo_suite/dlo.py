@@ -2,10 +2,10 @@
 
 dm_control's PyMJCF cannot parse MuJoCo's `<composite>`, so the DLO is built
 as a chain of `num_segments` capsule bodies joined by ball joints. Segment i
-spans the centre line from joint i to joint i+1; its capsule (caps included)
-covers exactly that span, so the DLO's tip-to-tip length is `length`.
-Keypoint P_i is the centre of capsule i (paper: "25 capsules connected with
-spherical joints", keypoints P_0 .. P_24).
+spans the centre line from joint i to joint i+1, and its capsule covers that
+span as `CAPSULE_LAYOUTS` says; the DLO's tip-to-tip length is `length`.
+Keypoint P_i is the midpoint of segment i (paper: "25 capsules connected
+with spherical joints", keypoints P_0 .. P_24).
 
 The DLO lies along the entity's local +x axis, P_0 at the -x end. A free
 DLO (`anchored_end=None`) is rooted at its middle segment P_m, m = n // 2
@@ -48,6 +48,20 @@ TORSIONAL_FRICTION = 0.005
 ROLLING_FRICTION = 0.0001
 
 ANCHORED_ENDS = (None, 'first', 'last')
+
+# How a capsule covers its segment: 'tip_to_tip', its caps inside the
+# segment, so neighbours touch only at the joint and the surface has a waist
+# of depth `radius` there; 'overlapping', its cylinder spanning the whole
+# segment, so the caps overlap the neighbours' and the surface is smooth
+# (MuJoCo's own cable model). Either way the DLO's outer tips are inset by
+# the radius, so its tip-to-tip length is `length`.
+CAPSULE_LAYOUTS = ('tip_to_tip', 'overlapping')
+# The contact parameters of the DLO's geoms, which their priority makes
+# those of every contact they are in: MuJoCo's defaults (solref 0.02 1,
+# solimp 0.9 0.95 0.001), or the Menagerie hand's own ("plastic" class).
+CONTACT_SETTINGS = ('mujoco_default', 'hand')
+HAND_SOLREF = (0.005, 1.0)  # Menagerie shadow_hand right_hand.xml "plastic".
+HAND_SOLIMP = (0.5, 0.99, 0.0001)  # same class.
 
 # Collision bits: DLO capsules collide with the hand and the floor
 # (contype 1 / conaffinity 1) but not with each other unless asked.
@@ -98,6 +112,8 @@ class DLO(composer.Entity):
              self_collision=False,
              rgba=(0.85, 0.55, 0.2, 1.0),
              observed_keypoints=None,
+             capsules=CAPSULE_LAYOUTS[0],
+             contact=CONTACT_SETTINGS[0],
              name='dlo'):
     """Builds the chain.
 
@@ -115,6 +131,8 @@ class DLO(composer.Entity):
       rgba: colour of the capsules.
       observed_keypoints: indices of the keypoints its observable shows, in
         order (default: all).
+      capsules: one of `CAPSULE_LAYOUTS`.
+      contact: one of `CONTACT_SETTINGS`.
       name: model name.
     """
     if int(num_segments) != num_segments or num_segments < 2:
@@ -131,6 +149,12 @@ class DLO(composer.Entity):
       raise ValueError(f'anchored_end must be one of {ANCHORED_ENDS}, got '
                        f'{anchored_end!r}.')
     _check_shape(num_segments, length, radius)
+    for label, value, valid in (('capsules', capsules, CAPSULE_LAYOUTS),
+                                ('contact', contact, CONTACT_SETTINGS)):
+      if value not in valid:
+        raise ValueError(f'DLO {label} must be one of {valid}, got '
+                         f'{value!r}.')
+    self._overlapping = capsules == 'overlapping'
 
     self._num_segments = int(num_segments)
     observed = (range(self._num_segments) if observed_keypoints is None
@@ -152,6 +176,9 @@ class DLO(composer.Entity):
         conaffinity=(_DLO_SELF_CONAFFINITY if self_collision
                      else _DLO_CONAFFINITY),
         rgba=rgba)
+    if contact == 'hand':
+      self._mjcf_root.default.geom.set_attributes(solref=HAND_SOLREF,
+                                                  solimp=HAND_SOLIMP)
     self._mjcf_root.default.joint.set_attributes(
         type='ball', stiffness=stiffness, damping=damping)
 
@@ -227,15 +254,30 @@ class DLO(composer.Entity):
         body.pos = [0, 0, 0]
       else:
         body.pos = [sign * segment, 0, 0]
-      body.geom[0].fromto = [sign * radius, 0, 0,
-                             sign * (segment - radius), 0, 0]
+      inset = [radius, radius]  # at the joint end (0) and the far end.
+      if self._overlapping:
+        inset = [0.0, 0.0]
+        # The DLO's outer tips stay where tip_to_tip puts them.
+        for end in (0, self._num_segments - 1):
+          if index == end:
+            tip = self._tip_at_origin(end)
+            inset[0 if tip else 1] = radius
+      body.geom[0].fromto = [sign * inset[0], 0, 0,
+                             sign * (segment - inset[1]), 0, 0]
       self._keypoint_sites[index].pos = [sign * segment / 2, 0, 0]
       self._keypoint_sites[index].size = [radius * 0.3]
-    anchored_last = self._anchored_end == 'last'
-    self._first_tip.pos = [0.0 if self._anchored_end == 'first'
+    self._first_tip.pos = [0.0 if self._tip_at_origin(0)
                            else self._sign[0] * segment, 0, 0]
-    self._last_tip.pos = [0.0 if anchored_last else segment, 0, 0]
+    self._last_tip.pos = [0.0 if self._tip_at_origin(self._num_segments - 1)
+                          else segment, 0, 0]
     return True
+
+  def _tip_at_origin(self, end):
+    """Whether end segment `end`'s outer tip is its body's origin (the
+    anchored root) rather than its far end."""
+    return ((end == 0 and self._anchored_end == 'first')
+            or (end == self._num_segments - 1
+                and self._anchored_end == 'last'))
 
   @property
   def mjcf_model(self):

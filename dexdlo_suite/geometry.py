@@ -35,7 +35,18 @@ from W to B, of height H::
 A DLO lying across the wrist or the forearm crosses the curtain; one that
 slips under the thumb, between its tip and the wrist, crosses the plane; one
 resting on the palm or the fingers, or held in front of the thumb, crosses
-neither.
+neither. That is the 'plane' reading (`DISABLED_SURFACES`). The plane
+(T, W, B) tilts with the thumb: a thumb flexed over the palm lays it flat at
+palm height, where a DLO held on the palm crosses it.
+
+The 'vertical' reading takes the paper's "vertical surface" literally: the
+thumb tip T is moved sideways (horizontally, perpendicular to the forearm)
+onto the vertical plane through W and B, giving T'; the surface is the
+vertical triangle (T', W, B) and the same curtain. All of it stands in one
+vertical plane along the forearm's axis, so where the thumb points sideways
+does not tilt it: a DLO crosses it where it passes above the wrist and the
+forearm, or low over the palm between the wrist and the thumb tip, below
+the line from the wrist up to the thumb tip.
 """
 
 import functools
@@ -49,6 +60,8 @@ import numpy as np
 # forearm's axis; the Menagerie forearm is at most 7.5 cm in radius, so a DLO
 # lying on it (centre 2 cm higher) always crosses the curtain.
 DISABLED_SURFACE_HEIGHT = 0.15
+# The readings of the disabled surface (module docstring).
+DISABLED_SURFACES = ('plane', 'vertical')
 
 _UP = np.array([0.0, 0.0, 1.0])
 _EPSILON = 1e-12
@@ -143,11 +156,35 @@ def controlled_surface(thumb_chain, index_chain):
   return np.stack([first, second], axis=1).reshape(6, 3, 3)
 
 
-def disabled_surface(thumb_tip, wrist, base, height=DISABLED_SURFACE_HEIGHT):
-  """(3, 3, 3) triangles of the disabled surface (see module docstring)."""
+def vertical_thumb_tip(thumb_tip, wrist, base):
+  """T': the thumb tip moved horizontally, perpendicular to the forearm,
+  onto the vertical plane through the wrist W and the base B (T itself
+  when W - B is vertical, and the plane undefined)."""
   tip, w, b = (np.asarray(x, dtype=float) for x in (thumb_tip, wrist, base))
+  axis = w - b
+  side = np.array([-axis[1], axis[0], 0.0])  # up x axis: horizontal.
+  length_squared = side.dot(side)
+  if length_squared < _EPSILON:
+    return tip
+  return tip - ((tip - w).dot(side) / length_squared) * side
+
+
+def disabled_surface(thumb_tip, wrist, base, height=DISABLED_SURFACE_HEIGHT,
+                     surface='plane'):
+  """(3, 3, 3) triangles of the disabled surface of reading `surface`
+  (`DISABLED_SURFACES`; see module docstring)."""
+  _check_surface(surface)
+  tip, w, b = (np.asarray(x, dtype=float) for x in (thumb_tip, wrist, base))
+  if surface == 'vertical':
+    tip = vertical_thumb_tip(tip, w, b)
   up = _UP * height
   return np.array([(tip, w, b), (w, b, b + up), (w, b + up, w + up)])
+
+
+def _check_surface(surface):
+  if surface not in DISABLED_SURFACES:
+    raise ValueError(f'The disabled surface must be one of '
+                     f'{DISABLED_SURFACES}, got {surface!r}.')
 
 
 def is_controlled(keypoints, thumb_chain, index_chain):
@@ -157,10 +194,10 @@ def is_controlled(keypoints, thumb_chain, index_chain):
 
 
 def is_disabled(keypoints, thumb_tip, wrist, base,
-                height=DISABLED_SURFACE_HEIGHT):
-  """1_disabled: the DLO crosses the thumb-wrist-base vertical surface."""
-  return polyline_crosses(keypoints,
-                          disabled_surface(thumb_tip, wrist, base, height))
+                height=DISABLED_SURFACE_HEIGHT, surface='plane'):
+  """1_disabled: the DLO crosses the thumb-wrist-base surface."""
+  return polyline_crosses(keypoints, disabled_surface(
+      thumb_tip, wrist, base, height, surface))
 
 
 def hand_keypoint_observations(keypoints, fingertips, palm):
@@ -203,7 +240,8 @@ COMPILED = _contact is not None and _CHOICE != 'definition'
 _FALLBACK_LOGGED = False
 
 
-def contact_states(keypoints, surface_points, height=DISABLED_SURFACE_HEIGHT):
+def contact_states(keypoints, surface_points, height=DISABLED_SURFACE_HEIGHT,
+                   surface='plane'):
   """(1_controlled, 1_disabled) of the keypoints and the hand's surface
   points, in one call (`contact_state_test`).
 
@@ -212,6 +250,7 @@ def contact_states(keypoints, surface_points, height=DISABLED_SURFACE_HEIGHT):
     surface_points: (10, 3): the thumb chain (4, proximal joint to tip), the
       index chain (4, same), the wrist and the base.
     height: of the disabled surface's curtain, m.
+    surface: the disabled surface's reading (`DISABLED_SURFACES`).
   """
   points = np.asarray(surface_points, dtype=float)
   if points.shape != (10, 3):
@@ -224,12 +263,14 @@ def contact_states(keypoints, surface_points, height=DISABLED_SURFACE_HEIGHT):
   n = len(keypoints)
   if n < 2:  # No segment, no crossing.
     return False, False
-  test = contact_state_test(np.arange(n), np.arange(n, n + 10), height)
+  test = contact_state_test(np.arange(n), np.arange(n, n + 10), height,
+                            surface=surface)
   return test(np.concatenate([keypoints, points]))
 
 
 def contact_state_test(keypoint_rows, surface_rows,
-                       height=DISABLED_SURFACE_HEIGHT, compiled=None):
+                       height=DISABLED_SURFACE_HEIGHT, compiled=None,
+                       surface='plane'):
   """The contact-state test for points that sit in fixed rows of one array.
 
   Returns `test(points)` -> (1_controlled, 1_disabled) for an (R, 3) float64
@@ -242,7 +283,9 @@ def contact_state_test(keypoint_rows, surface_rows,
   `is_disabled`. The C test computes `_segments_cross`' formulas pair by
   pair; the two can differ only where a keypoint lies on a triangle's edge
   or plane to within rounding, because NumPy's matrix product may sum in
-  another order.
+  another order. With the 'vertical' `surface`, the compiled test's disabled
+  state is that of the points with the thumb tip's row replaced by T'
+  (`vertical_thumb_tip`).
   """
   global _FALLBACK_LOGGED
   keypoint_rows = np.asarray(keypoint_rows, dtype=np.int64)
@@ -250,6 +293,7 @@ def contact_state_test(keypoint_rows, surface_rows,
   if len(surface_rows) != 10 or len(keypoint_rows) < 2:
     raise ValueError('The contact-state test needs 10 surface rows and at '
                      'least 2 keypoint rows.')
+  _check_surface(surface)
   if compiled is None:
     compiled = COMPILED
     if _contact is None and not _FALLBACK_LOGGED:
@@ -261,14 +305,28 @@ def contact_state_test(keypoint_rows, surface_rows,
   if compiled:
     if _contact is None:
       raise RuntimeError('dexdlo_suite._contact is not built.')
-    return functools.partial(_contact.contact_states,
-                             np.concatenate([keypoint_rows, surface_rows]),
-                             float(height))
+    compiled_test = functools.partial(
+        _contact.contact_states,
+        np.concatenate([keypoint_rows, surface_rows]), float(height))
+    if surface == 'plane':
+      return compiled_test
+    tip_row, wrist_row, base_row = surface_rows[[3, 8, 9]]
+
+    def vertical(points):
+      # The thumb tip is also a corner of the controlled surface: that state
+      # comes from the points as they are, the disabled one from T'.
+      controlled, _ = compiled_test(points)
+      moved = points.copy()
+      moved[tip_row] = vertical_thumb_tip(points[tip_row], points[wrist_row],
+                                          points[base_row])
+      return controlled, compiled_test(moved)[1]
+
+    return vertical
 
   def definition(points):
-    keypoints, surface = points[keypoint_rows], points[surface_rows]
-    return (is_controlled(keypoints, surface[:4], surface[4:8]),
-            is_disabled(keypoints, surface[3], surface[8], surface[9],
-                        height))
+    keypoints, hand = points[keypoint_rows], points[surface_rows]
+    return (is_controlled(keypoints, hand[:4], hand[4:8]),
+            is_disabled(keypoints, hand[3], hand[8], hand[9], height,
+                        surface))
 
   return definition

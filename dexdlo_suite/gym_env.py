@@ -235,6 +235,9 @@ class DexDLOEnv(gymnasium.Env):
     info['step_count'] = int(task.step_count)
     # The true ||X - G|| (bend: |z(X) - z(G)|) now, m.
     info['goal_distance'] = float(task.step_state.distance)
+    # 1_controlled and 1_disabled of the state now.
+    info['controlled'] = bool(task.step_state.controlled)
+    info['disabled'] = bool(task.step_state.disabled)
     count = curriculum_success_count(task)
     if count is not None:
       info['curriculum_successes'] = count

@@ -90,15 +90,16 @@ def test_contact_states_rejects_a_wrong_surface_point_count():
     geometry.contact_states(np.zeros((25, 3)), np.zeros((9, 3)))
 
 
+@pytest.mark.parametrize('surface', geometry.DISABLED_SURFACES)
 @pytest.mark.parametrize('compiled', [
     pytest.param(True, marks=needs_compiled), False])
-def test_contact_state_test_matches_the_definitions(compiled):
+def test_contact_state_test_matches_the_definitions(compiled, surface):
   """Both tests, with the points in scattered rows of a larger array (as
   the task's gathered sites are)."""
   rng = np.random.default_rng(3)
   order = rng.permutation(40)  # 25 keypoints, 10 surface points, 5 others.
   test = geometry.contact_state_test(order[:25], order[25:35],
-                                     compiled=compiled)
+                                     compiled=compiled, surface=surface)
   seen = set()
   for _ in range(1500):
     keypoints, thumb, index, wrist, base = _random_scene(rng)
@@ -106,8 +107,11 @@ def test_contact_state_test_matches_the_definitions(compiled):
     points[order[:35]] = np.concatenate([keypoints, thumb, index,
                                          [wrist, base]])
     expected = (geometry.is_controlled(keypoints, thumb, index),
-                geometry.is_disabled(keypoints, thumb[3], wrist, base))
+                geometry.is_disabled(keypoints, thumb[3], wrist, base,
+                                     surface=surface))
+    before = points.copy()
     assert test(points) == expected
+    np.testing.assert_array_equal(points, before)  # The input is kept.
     seen.add(expected)
   assert seen == {(False, False), (True, False), (False, True), (True, True)}
 

@@ -236,3 +236,60 @@ class TestStepOutcome:
     assert status.failure_reason == 'physics_divergence'
     assert status.divergence_cause == 'non-finite state'
     assert status.reward == 0.0 and set(status.reward_terms.values()) == {0.0}
+
+
+# A thumb flexed over the palm: its tip above the palm's middle, on the
+# thumb's side of the forearm's axis and over a DLO held on the palm.
+FLEXED_THUMB_TIP = np.array([0.30, -0.06, 0.07])
+
+
+class TestVerticalDisabledSurface:
+  """The 'vertical' reading (paper: "the vertical surface from the thumb to
+  the wrist and the base"): T moved sideways onto the vertical plane
+  through W and B."""
+
+  def test_thumb_tip_moves_sideways_onto_the_forearm_plane(self):
+    # W and B on y = 0: the plane is y = 0; x and z stay.
+    moved = geometry.vertical_thumb_tip(THUMB_TIP, WRIST, BASE)
+    np.testing.assert_allclose(moved, [0.35, 0.0, 0.012], atol=1e-12)
+    # A forearm along the diagonal x = y: the plane through it, vertical.
+    tip = geometry.vertical_thumb_tip([1.0, 0.0, 0.3], [1.0, 1.0, 0.0],
+                                      [0.0, 0.0, 0.0])
+    np.testing.assert_allclose(tip, [0.5, 0.5, 0.3], atol=1e-12)
+
+  def test_the_surface_is_one_vertical_plane(self):
+    triangles = geometry.disabled_surface(FLEXED_THUMB_TIP, WRIST, BASE,
+                                          surface='vertical')
+    np.testing.assert_allclose(triangles[..., 1], 0.0, atol=1e-12)
+    # The curtain over the forearm is the plane reading's.
+    np.testing.assert_array_equal(
+        triangles[1:], geometry.disabled_surface(FLEXED_THUMB_TIP, WRIST,
+                                                 BASE)[1:])
+
+  def test_dlo_under_the_flexed_thumbs_tip_rising_across_the_palm(self):
+    # At x = 0.27 m the DLO passes under the thumb's tip (y -0.046 m, z
+    # 0.056 m, inside the tilted plane (T, W, B)) and rises across the
+    # palm: it reaches the forearm's vertical plane y = 0 at z 0.080 m,
+    # above the vertical triangle (T', W, B), whose top there is B-T' at
+    # 0.27 / 0.30 * 0.07 = 0.063 m.
+    y = np.linspace(-0.7, 0.7, 25)
+    dlo = np.stack([np.full(25, 0.27), y, 0.056 + 0.52 * (y + 0.046)],
+                   axis=1)
+    assert geometry.is_disabled(dlo, FLEXED_THUMB_TIP, WRIST, BASE)
+    assert not geometry.is_disabled(dlo, FLEXED_THUMB_TIP, WRIST, BASE,
+                                    surface='vertical')
+    # Lowered into the vertical triangle (z 0.056 m at y = 0), it crosses
+    # the vertical reading's surface too.
+    dlo[:, 2] -= 0.024
+    assert geometry.is_disabled(dlo, FLEXED_THUMB_TIP, WRIST, BASE,
+                                surface='vertical')
+
+  @pytest.mark.parametrize('surface', geometry.DISABLED_SURFACES)
+  def test_dlo_across_the_forearm_is_disabled_in_both(self, surface):
+    dlo = _line([0.1, -0.7, 0.10], [0.1, 0.7, 0.10])
+    assert geometry.is_disabled(dlo, FLEXED_THUMB_TIP, WRIST, BASE,
+                                surface=surface)
+
+  def test_an_unknown_surface_is_refused(self):
+    with pytest.raises(ValueError, match=r"one of \('plane', 'vertical'\)"):
+      geometry.disabled_surface(THUMB_TIP, WRIST, BASE, surface='curved')

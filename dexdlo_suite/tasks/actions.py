@@ -1,8 +1,11 @@
 """The action (paper "Action Space"): 20 joint targets, rad.
 
 Each target is clipped to its actuator's control range, then to within
-`MAX_TARGET_CHANGE` of the target executed at the previous control step (at
-reset, the initial target).
+`MAX_TARGET_CHANGE` of a reference (`TARGET_LIMITS`): the target executed at
+the previous control step (at reset, the initial target), or the actuated
+joint angle now (the actuator's length: the joint's angle, or the sum of the
+two coupled joints' angles for a tendon-driven one), as the paper words it,
+"a joint angle change limit of 0.4 rad per timestep for each joint".
 """
 
 import math
@@ -11,6 +14,8 @@ from dm_env import specs
 import numpy as np
 
 MAX_TARGET_CHANGE = 0.4  # rad per control step (paper "Action Space").
+# What the limit is measured from: the previous target, or the joint angle.
+TARGET_LIMITS = ('previous_target', 'joint_angle')
 
 
 class InvalidActionError(ValueError):
@@ -56,7 +61,11 @@ class Actuators:
   """The hand's actuators in one compiled model: the action spec (their
   control ranges, rad) and where their targets go in `ctrl`."""
 
-  def __init__(self, physics, hand):
+  def __init__(self, physics, hand, target_limit=TARGET_LIMITS[0]):
+    if target_limit not in TARGET_LIMITS:
+      raise ValueError(f'target_limit must be one of {TARGET_LIMITS}, got '
+                       f'{target_limit!r}.')
+    self._from_joint_angle = target_limit == 'joint_angle'
     ids = np.array(physics.bind(hand.actuators).element_id)
     self.ids = ids
     # The actuators' slice of ctrl when they are consecutive (they are: the
@@ -76,9 +85,12 @@ class Actuators:
     """The initial (open, all-zero) pose's targets, inside every range."""
     return np.clip(0.0, self.low, self.high)
 
-  def send(self, ctrl, target, previous):
-    """Writes `target`, clipped against `previous` (`clipped`), into
-    `ctrl`; returns what it wrote."""
-    target = clipped(target, self.low, self.high, previous)
-    ctrl[self._index] = target
+  def send(self, views, target, previous):
+    """Writes `target`, clipped (`clipped`) against `previous` or, with the
+    joint-angle limit, against the actuators' lengths now, into the ctrl of
+    `views` (a `measurement.DataViews`); returns what it wrote."""
+    reference = (views.data.actuator_length[self._index]
+                 if self._from_joint_angle else previous)
+    target = clipped(target, self.low, self.high, reference)
+    views.ctrl[self._index] = target
     return target

@@ -72,7 +72,7 @@ class DLOGoalTask(composer.Task):
       ValueError: an unknown ablation name, a negative success count or a
         range outside physical limits.
     """
-    self._config = config
+    self._config = config_module.check(config)
     reward_ablations = config_module.ablation_names(
         'reward_ablations', reward_ablations, rewards.REWARD_ABLATIONS)
     self._observation_ablations = config_module.ablation_names(
@@ -88,7 +88,8 @@ class DLOGoalTask(composer.Task):
         dlo_module.NUM_KEYPOINTS, self._observation_ablations)
     self._dlo = dlo_module.DLO(
         stiffness=dlo_module.STIFFNESS[config.stiffness_type],
-        anchored_end=config.anchored_end,
+        anchored_end=config.anchored_end, capsules=config.dlo_capsules,
+        contact=config.dlo_contact,
         observed_keypoints=self._observed_keypoints)
     self._randomizer = randomization.Randomizer(
         config.stiffness_type, randomization.DLOParameters(
@@ -280,10 +281,11 @@ class DLOGoalTask(composer.Task):
     bind = physics.bind
     self._dlo_geom_ids = np.array(bind(self._dlo.capsules).element_id)
     self._dlo_joint_ids = np.array(bind(self._dlo.joints).element_id)
-    self._actuators = actions.Actuators(physics, self._hand)
+    self._actuators = actions.Actuators(physics, self._hand,
+                                        self._config.target_limit)
     self._measurement = measurement.Measurement(
         physics, self._hand, self._dlo, self._config.controlled_keypoint,
-        self._observed_keypoints)
+        self._observed_keypoints, self._config.disabled_surface)
     self._keypoint_ids = self._measurement.keypoint_ids
     self._palm_id = self._measurement.palm_id
     # Palm and knuckle with the hand at its default base and in its initial
@@ -383,7 +385,7 @@ class DLOGoalTask(composer.Task):
       target = target + random_state.normal(0.0, action_noise,
                                             size=target.shape)
     self._previous_target = self._actuators.send(
-        self._data_views(physics).ctrl, target, self._previous_target)
+        self._data_views(physics), target, self._previous_target)
 
   def after_step(self, physics, random_state):
     previous, status = self._step_state, self._status

@@ -5,7 +5,10 @@ replaces some of them (`configure`, `suite.load`'s
 import dataclasses
 from typing import Optional
 
+from dexdlo_suite import dlo
+from dexdlo_suite import geometry
 from dexdlo_suite import rewards
+from dexdlo_suite.tasks import actions
 
 EPISODE_STEPS = 1500  # control steps (paper Sec. "Experiment Setup").
 
@@ -24,6 +27,32 @@ class TaskConfig:
   # (the hand holds the DLO between thumb and index finger).
   success_needs_control: bool = False
   reward_weights: rewards.RewardWeights = rewards.PAPER_WEIGHTS
+  # Readings of what the paper leaves open (docs/tasks.md "Definitions"),
+  # each a name of the tuple below it.
+  disabled_surface: str = 'plane'  # geometry.DISABLED_SURFACES.
+  dlo_capsules: str = 'tip_to_tip'  # dlo.CAPSULE_LAYOUTS.
+  dlo_contact: str = 'mujoco_default'  # dlo.CONTACT_SETTINGS.
+  target_limit: str = 'previous_target'  # actions.TARGET_LIMITS.
+
+
+# The choices of TaskConfig's string fields that name a reading.
+CHOICES = {
+    'disabled_surface': geometry.DISABLED_SURFACES,
+    'dlo_capsules': dlo.CAPSULE_LAYOUTS,
+    'dlo_contact': dlo.CONTACT_SETTINGS,
+    'target_limit': actions.TARGET_LIMITS,
+}
+
+
+def check(config):
+  """`config`, or a ValueError naming a field whose value is not one of
+  its choices (`CHOICES`) and listing the valid ones."""
+  for name, valid in CHOICES.items():
+    value = getattr(config, name)
+    if value not in valid:
+      raise ValueError(f'config_overrides {name}={value!r} is not one of '
+                       f'{list(valid)}.')
+  return config
 
 
 def configure(config, overrides=None):
@@ -41,7 +70,7 @@ def configure(config, overrides=None):
     _check_fields('reward_weights', weights, rewards.RewardWeights)
     overrides['reward_weights'] = dataclasses.replace(config.reward_weights,
                                                       **weights)
-  return dataclasses.replace(config, **overrides)
+  return check(dataclasses.replace(config, **overrides))
 
 
 def _check_fields(argument, overrides, cls):

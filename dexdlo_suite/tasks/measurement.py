@@ -75,10 +75,12 @@ class Measurement:
     dlo: the `dlo.DLO`.
     controlled_keypoint: i of X = P_i.
     observed_keypoints: indices of the keypoints the observation shows.
+    disabled_surface: the disabled surface's reading
+      (`geometry.DISABLED_SURFACES`).
   """
 
   def __init__(self, physics, hand, dlo, controlled_keypoint,
-               observed_keypoints):
+               observed_keypoints, disabled_surface='plane'):
     bind = physics.bind
     self.controlled_keypoint = controlled_keypoint
     joint_ids = np.array(bind(hand.joints).element_id)
@@ -105,7 +107,8 @@ class Measurement:
     self.observed_slice = (slice(None) if self.observes_every_keypoint
                            else np.asarray(observed_keypoints))
     self.contact_states = geometry.contact_state_test(
-        np.arange(n), np.arange(n + f + 1, n + f + 11))
+        np.arange(n), np.arange(n + f + 1, n + f + 11),
+        surface=disabled_surface)
 
   def measure(self, views, goal, goal_distance, noise_fraction,
               random_state=None):

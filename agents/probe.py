@@ -1,0 +1,76 @@
+r"""Measures task readings before training (agents/probes.py).
+
+  python -m agents.probe --task=grab_left --output=probe.csv
+
+For every reading (`--readings`: the task's defaults 'paper', each of
+agents/experiments.py's TASK_READINGS alone, and all of them 'readings')
+and every action source (`--sources`: random, mid, gait, initial_policy),
+runs `--episodes` episodes of at most `--steps` control steps, and prints
+and writes one row each: the shares of steps in the controlled and disabled
+states, the share of episodes that reach the controlled state and the
+median step they first do, X's mean move toward G and the failures.
+"""
+
+import dataclasses
+import json
+
+from absl import app
+from absl import flags
+
+from dexdlo_suite import suite
+
+from . import metrics
+from . import probes
+
+_TASK = flags.DEFINE_enum('task', None, suite.TASK_NAMES, 'Task to probe.')
+_READINGS = flags.DEFINE_list(
+    'readings', list(probes.reading_names()),
+    f'Readings to compare: any of {", ".join(probes.reading_names())}.')
+_SOURCES = flags.DEFINE_list(
+    'sources', list(probes.SOURCES),
+    f'Action sources: any of {", ".join(probes.SOURCES)}.')
+_EPISODES = flags.DEFINE_integer('episodes', 6, 'Episodes per reading and '
+                                 'source.', lower_bound=1)
+_STEPS = flags.DEFINE_integer('steps', 300, 'Control steps per episode at '
+                              'most.', lower_bound=1)
+_SEED = flags.DEFINE_integer('seed', 0, 'Seed of the episodes and actions.')
+_OUTPUT = flags.DEFINE_string('output', None, 'CSV file to write.')
+
+COLUMNS = tuple(field.name for field in dataclasses.fields(probes.ProbeResult))
+
+
+def main(argv):
+  """Errors end in one line, `Error: ...` (agents.run_main)."""
+  if len(argv) > 1:
+    raise app.UsageError(f'Unexpected arguments {argv[1:]}.')
+  for flag, names, valid in (('readings', _READINGS.value,
+                              probes.reading_names()),
+                             ('sources', _SOURCES.value, probes.SOURCES)):
+    unknown = [name for name in names if name not in valid]
+    if unknown:
+      raise app.UsageError(f'--{flag}: unknown {unknown}; valid: '
+                           f'{", ".join(valid)}.')
+  rows = []
+  for reading in _READINGS.value:
+    for source in _SOURCES.value:
+      result = dataclasses.asdict(probes.probe(
+          _TASK.value, reading, source, _EPISODES.value, _STEPS.value,
+          _SEED.value))
+      result['failures'] = json.dumps(result['failures'])
+      rows.append(result)
+      print(', '.join(f'{key}={value:.3g}' if isinstance(value, float)
+                      else f'{key}={value}' for key, value in result.items()),
+            flush=True)
+      if _OUTPUT.value:
+        metrics.write_csv(_OUTPUT.value, COLUMNS, rows)
+
+
+def run():
+  """`python -m agents.probe`."""
+  from . import run_main  # pylint: disable=g-import-not-at-top
+  flags.mark_flag_as_required('task')
+  run_main(main)
+
+
+if __name__ == '__main__':
+  run()
