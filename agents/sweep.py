@@ -11,6 +11,10 @@ Experiments (agents/experiments.py, each with the paper's figure):
                         without ① (palm, DLO-palm vectors), ② (joint
                         velocities), ③ (16 of the 25 keypoints), ①② and
                         ①②③.
+  from_scratch          Fig. 5's grabs and pull from scratch: the paper's
+                        setting, VecNormalize, and each reading of what the
+                        paper leaves open (agents/experiments.py
+                        TASK_READINGS) alone and together.
 Each runs --seeds seeds (0, 1, ...) of every task and condition;
 --tasks and --conditions narrow it.
 
@@ -56,7 +60,8 @@ from . import defaults
 
 _EXPERIMENT = flags.DEFINE_string(
     'experiment', None, 'The experiment: main (Fig. 5 and 6), '
-    'reward_ablation (Fig. 8 a, b) or observation_ablation (Fig. 8 c, d).')
+    'reward_ablation (Fig. 8 a, b), observation_ablation (Fig. 8 c, d) or '
+    'from_scratch (what lets Fig. 5 be learned from scratch).')
 _TASKS = flags.DEFINE_list(
     'tasks', None, 'Only these of the experiment\'s tasks (comma-separated; '
     'default: all of them).')

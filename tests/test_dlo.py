@@ -95,3 +95,66 @@ def test_anchored_dlo_is_rooted_at_its_pinned_tip(anchored_end, pinned):
   np.testing.assert_allclose(joint.xanchor, physics.bind(tip).xpos,
                              atol=1e-12)
   assert len(dlo.joints) == dlo.num_segments
+
+
+def _surface_extent(physics, dlo):
+  """Each capsule's (start, end) along the DLO, arc length from P_0's tip
+  (m), caps included, for a straight DLO along the world's x axis."""
+  capsules = physics.bind(dlo.capsules)
+  origin = physics.bind(dlo.first_tip_site).xpos
+  sign = np.sign(physics.bind(dlo.last_tip_site).xpos[0] - origin[0])
+  centres = sign * (capsules.xpos[:, 0] - origin[0])
+  half = capsules.size[:, 1] + capsules.size[:, 0]  # half-length + cap.
+  return np.stack([centres - half, centres + half], axis=1)
+
+
+@pytest.mark.parametrize('anchored_end', dlo_module.ANCHORED_ENDS)
+def test_tip_to_tip_capsules_touch_only_at_the_joints(anchored_end):
+  dlo = dlo_module.DLO(anchored_end=anchored_end)
+  extent = _surface_extent(_compile(dlo), dlo)
+  segment = dlo.segment_length
+  # Each capsule covers exactly its segment: neighbours meet at a point.
+  np.testing.assert_allclose(extent[:, 0], np.arange(25) * segment,
+                             atol=1e-12)
+  np.testing.assert_allclose(extent[:, 1], (np.arange(25) + 1) * segment,
+                             atol=1e-12)
+
+
+@pytest.mark.parametrize('anchored_end', dlo_module.ANCHORED_ENDS)
+def test_overlapping_capsules_make_a_smooth_dlo_of_the_same_length(
+    anchored_end):
+  dlo = dlo_module.DLO(anchored_end=anchored_end, capsules='overlapping')
+  physics = _compile(dlo)
+  extent = _surface_extent(physics, dlo)
+  segment, radius = dlo.segment_length, dlo.radius
+  # Every inner joint lies one radius inside both of its capsules: the
+  # cylinders meet there, no waist; the outer tips stay where they were.
+  np.testing.assert_allclose(extent[1:, 0], np.arange(1, 25) * segment
+                             - radius, atol=1e-12)
+  np.testing.assert_allclose(extent[:-1, 1], np.arange(1, 25) * segment
+                             + radius, atol=1e-12)
+  np.testing.assert_allclose([extent[0, 0], extent[-1, 1]],
+                             [0.0, 1.45], atol=1e-12)
+  np.testing.assert_allclose(
+      np.linalg.norm(physics.bind(dlo.last_tip_site).xpos
+                     - physics.bind(dlo.first_tip_site).xpos), 1.45,
+      rtol=1e-12)
+  # The paper's mass (Table "DLO parameter randomization range": 250 g).
+  np.testing.assert_allclose(physics.bind(dlo.bodies).mass.sum(), 0.250)
+
+
+def test_the_hands_contact_settings_are_the_menagerie_plastic_class():
+  hand, default = dlo_module.DLO(contact='hand'), dlo_module.DLO()
+  hand_physics, default_physics = _compile(hand), _compile(default)
+  geoms = hand_physics.bind(hand.capsules)
+  np.testing.assert_allclose(geoms.solref, [[0.005, 1.0]] * 25)
+  np.testing.assert_allclose(geoms.solimp[:, :3], [[0.5, 0.99, 0.0001]] * 25)
+  # MuJoCo's defaults otherwise.
+  np.testing.assert_allclose(default_physics.bind(default.capsules).solref,
+                             [[0.02, 1.0]] * 25)
+
+
+@pytest.mark.parametrize('argument', ['capsules', 'contact'])
+def test_an_unknown_layout_or_contact_is_refused(argument):
+  with pytest.raises(ValueError, match=f'DLO {argument} must be one of'):
+    dlo_module.DLO(**{argument: 'braided'})

@@ -29,13 +29,17 @@ def _fresh_model(env):
   return mjcf.Physics.from_mjcf_model(env.task.root_entity.mjcf_model).model.ptr
 
 
+@pytest.mark.parametrize('capsules', ['tip_to_tip', 'overlapping'])
 @pytest.mark.parametrize('task_name', suite.TASK_NAMES)
-def test_in_place_model_equals_a_fresh_compile(task_name, monkeypatch):
+def test_in_place_model_equals_a_fresh_compile(task_name, capsules,
+                                               monkeypatch):
   parses = []
   from_string = mujoco.MjSpec.from_string
   monkeypatch.setattr(mujoco.MjSpec, 'from_string',
                       lambda *a, **k: parses.append(1) or from_string(*a, **k))
-  env = suite.load('dexdlo', task_name, environment_kwargs={'random_state': 0})
+  env = suite.load('dexdlo', task_name, task_kwargs=dict(
+      config_overrides=dict(dlo_capsules=capsules)),
+                   environment_kwargs={'random_state': 0})
   task = env.task
   physics = mjcf.Physics.from_mjcf_model(task.root_entity.mjcf_model)
   model = physics.model.ptr

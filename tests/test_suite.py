@@ -413,9 +413,32 @@ class TestActions:
     before = ctrl()
     env.step(spec.maximum)
     after = ctrl()
-    expected = np.minimum(spec.maximum, before + actions.MAX_TARGET_CHANGE)
+    # Paper "Action Space": 0.4 rad per timestep.
+    expected = np.minimum(spec.maximum, before + 0.4)
     np.testing.assert_allclose(after, expected)
-    assert np.max(np.abs(after - before)) <= actions.MAX_TARGET_CHANGE + 1e-12
+    assert np.max(np.abs(after - before)) <= 0.4 + 1e-12
+
+  def test_the_joint_angle_limit_is_04_rad_from_the_angle_now(self):
+    # Paper "Action Space": "a joint angle change limit of 0.4 rad per
+    # timestep for each joint", measured here from the actuated angle (the
+    # actuator's length) at the step, not from the previous target.
+    env = _load('grab_right',
+                config_overrides=dict(target_limit='joint_angle'))
+    env.reset()
+    spec = env.action_spec()
+    actuators = env.physics.bind(env.task.hand.actuators)
+    for target in (spec.maximum, spec.minimum):
+      angle = actuators.length.copy()
+      env.step(target)
+      np.testing.assert_allclose(
+          actuators.ctrl, np.clip(target, angle - 0.4, angle + 0.4))
+      # The joints lag their targets: the two limits now differ.
+      assert np.max(np.abs(actuators.ctrl - angle)) > 0.39
+
+  def test_an_unknown_reading_is_refused_with_the_valid_ones(self):
+    with pytest.raises(ValueError, match=r"target_limit='angle' is not one "
+                       r"of \['previous_target', 'joint_angle'\]"):
+      _load('grab_right', config_overrides=dict(target_limit='angle'))
 
   def test_out_of_range_targets_are_clipped_to_the_ranges(self):
     env = _load('grab_right')

@@ -229,7 +229,7 @@ def test_another_sweep_on_the_same_logdir_is_refused(sweep):
 @pytest.mark.parametrize('args, message', [
     (('--experiment=main_results',),
      "--experiment='main_results' is not an experiment; valid: main, "
-     'reward_ablation, observation_ablation.'),
+     'reward_ablation, observation_ablation, from_scratch.'),
     (('--experiment=reward_ablation', '--tasks=grab_right,bend'),
      "--tasks: 'bend' not in experiment 'reward_ablation'; valid: "
      'grab_right.'),
@@ -251,7 +251,7 @@ def test_an_unknown_experiment_task_or_condition_lists_the_valid_ones(
 
 def test_the_experiments_are_the_papers():
   assert list(experiments.EXPERIMENTS) == [
-      'main', 'reward_ablation', 'observation_ablation']
+      'main', 'reward_ablation', 'observation_ablation', 'from_scratch']
   main = experiments.get('main')
   assert main.tasks == suite.TASK_NAMES
   assert [c.name for c in main.conditions] == ['full']
@@ -297,3 +297,62 @@ def test_every_condition_builds_its_tasks():
       'full': 393, 'no_palm': 290, 'no_joint_velocities': 369,
       'nine_keypoints': 201, 'no_palm+no_joint_velocities': 266,
       'no_palm+no_joint_velocities+nine_keypoints': 138}
+
+
+def test_from_scratch_trials_train_the_reading_and_normalization_they_name(
+    tmp_path):
+  experiment = experiments.get('from_scratch')
+  assert experiment.tasks == ('grab_left', 'grab_right', 'pull')
+  conditions = {c.name: c for c in experiment.conditions}
+  assert list(conditions)[:2] == ['paper', 'normalized']
+  settings = experiments.Settings(total_steps=2048)
+  for name, condition in conditions.items():
+    trial = experiments.Trial('grab_left', condition, 0)
+    config = experiments.train_config(trial, str(tmp_path), settings)
+    command = experiments.train_command(config)
+    overrides = config['task_kwargs'].get('config_overrides', {})
+    readings = [r for r in name.split('+') if r != 'normalized']
+    if name == 'paper':
+      readings = []
+    # Each reading named sets its field, and nothing else is set.
+    expected = {}
+    for reading in readings:
+      expected.update(experiments.TASK_READINGS[reading][1])
+    assert overrides == expected, name
+    normalized = 'normalized' in name.split('+')
+    assert config['normalize'] == ('observation_and_reward' if normalized
+                                   else 'none')
+    assert ('--normalize=observation_and_reward' in command) == normalized
+  # The readings' values are those the task accepts.
+  env = suite.load('dexdlo', 'grab_left', task_kwargs=dict(
+      conditions['vertical+smooth+contact+joint_limit'].task_kwargs))
+  config = env.task.config
+  assert (config.disabled_surface, config.dlo_capsules, config.dlo_contact,
+          config.target_limit) == ('vertical', 'overlapping', 'hand',
+                                   'joint_angle')
+  env.close()
+
+
+def test_the_summary_reports_what_explains_a_trials_outcome(tmp_path):
+  experiment = experiments.get('from_scratch')
+  trial = experiments.Trial('grab_left', experiment.conditions[0], 0)
+  logdir = trial.logdir(str(tmp_path))
+  os.makedirs(logdir)
+  nan = math.nan
+  rows = [dict(step=0, train_episodes=0),
+          dict(step=100, train_episodes=2, train_success_rate=0.5,
+               train_controlled_share=0.2, train_disabled_share=0.1,
+               train_mean_distance_moved_m=0.1),
+          dict(step=400, train_episodes=1, train_success_rate=1.0,
+               train_controlled_share=0.6, train_disabled_share=0.0,
+               train_mean_distance_moved_m=0.4)]
+  for row in rows:
+    metrics.append_metrics(os.path.join(logdir, metrics.METRICS_CSV),
+                           dict(row, eval_success_rate=nan))
+  row = experiments.summary_row(trial, str(tmp_path), 400)
+  assert row['train_successes'] == 2
+  # Step-weighted shares: 100 steps at 0.2, 300 at 0.6.
+  assert row['train_controlled_share'] == pytest.approx(0.5)
+  assert row['train_disabled_share'] == pytest.approx(0.025)
+  # Episode-weighted move: two at 0.1 m, one at 0.4 m.
+  assert row['train_mean_distance_moved_m'] == pytest.approx(0.2)
