@@ -8,7 +8,9 @@ and every action source (`--sources`: random, mid, gait, initial_policy),
 runs `--episodes` episodes of at most `--steps` control steps, and prints
 and writes one row each: the shares of steps in the controlled and disabled
 states, the share of episodes that reach the controlled state and the
-median step they first do, X's mean move toward G and the failures.
+median step they first do, X's mean move toward G and the failures. With
+--slide_force_output, also the force it takes to pull the DLO through the
+gait's held grasp, per reading.
 """
 
 import dataclasses
@@ -35,6 +37,10 @@ _STEPS = flags.DEFINE_integer('steps', 300, 'Control steps per episode at '
                               'most.', lower_bound=1)
 _SEED = flags.DEFINE_integer('seed', 0, 'Seed of the episodes and actions.')
 _OUTPUT = flags.DEFINE_string('output', None, 'CSV file to write.')
+_SLIDE_FORCE_OUTPUT = flags.DEFINE_string(
+    'slide_force_output', None, 'With a grab task: also measure each '
+    'reading\'s slide force (agents/probes.py `slide_force`) and write it '
+    'to this CSV.')
 
 COLUMNS = tuple(field.name for field in dataclasses.fields(probes.ProbeResult))
 
@@ -43,6 +49,9 @@ def main(argv):
   """Errors end in one line, `Error: ...` (agents.run_main)."""
   if len(argv) > 1:
     raise app.UsageError(f'Unexpected arguments {argv[1:]}.')
+  if _SLIDE_FORCE_OUTPUT.value and not _TASK.value.startswith('grab'):
+    raise app.UsageError('--slide_force_output needs a grab task, got '
+                         f'--task={_TASK.value}.')
   for flag, names, valid in (('readings', _READINGS.value,
                               probes.reading_names()),
                              ('sources', _SOURCES.value, probes.SOURCES)):
@@ -63,6 +72,14 @@ def main(argv):
             flush=True)
       if _OUTPUT.value:
         metrics.write_csv(_OUTPUT.value, COLUMNS, rows)
+  if _SLIDE_FORCE_OUTPUT.value:
+    forces = []
+    for reading in _READINGS.value:
+      force = probes.slide_force(_TASK.value, reading, seed=_SEED.value)
+      print(f'reading={reading}, slide_force_n={force:.3g}', flush=True)
+      forces.append(dict(reading=reading, slide_force_n=force))
+    metrics.write_csv(_SLIDE_FORCE_OUTPUT.value, ('reading', 'slide_force_n'),
+                      forces)
 
 
 def run():

@@ -116,3 +116,65 @@ def probe(task, reading, source, episodes, max_steps, seed=0):
       median_first_controlled_step=(float(np.median(first_steps))
                                     if first_steps else math.nan),
       mean_distance_moved_m=float(np.mean(moved)), failures=failures)
+
+
+SLIDE_FORCE_RATE = 10.0  # N/s: the pull on the DLO's end grows this fast.
+SLIDE_DISTANCE = 0.02  # m: X has slid once it moved this far in the pull's
+                       # direction relative to the palm.
+
+
+def slide_force(task, reading, max_force=30.0, seed=0, hold_steps=30,
+                settle_steps=50):
+  """The force (N) it takes to slide the DLO through the hand's grasp.
+
+  The task's shipped gait plays until the DLO has been controlled for
+  `hold_steps` steps in a row; the hand then holds that pose (its targets
+  frozen) for `settle_steps`, and a force along the DLO's sliding direction
+  (toward the hand's right side for grab_left, whose X starts on the left;
+  toward the left for the others) pulls on the end segment that leads,
+  growing from 0 at `SLIDE_FORCE_RATE`. Returns the force when X has moved
+  `SLIDE_DISTANCE` that way relative to the palm, or NaN when the gait does
+  not hold the DLO, the DLO is lost first, or `max_force` is reached."""
+  env = vec_envs.make_env(
+      task, dict(config_overrides=reading_overrides(reading)))
+  timestep = env.dm_env.control_timestep()
+  gait = gaits.check_gait(task, None)
+  env.reset(seed=seed)
+  held = 0
+  for step in range(300):
+    target = gaits.normalized_gait_action(gait, step, timestep)
+    *_, info = env.step(target)
+    held = held + 1 if info['controlled'] else 0
+    if held == hold_steps:
+      break
+  else:
+    env.close()
+    return math.nan
+  for _ in range(settle_steps):
+    *_, info = env.step(target)
+  force = math.nan
+  if info['controlled']:
+    force = _ramp_until_slid(env, task, target, max_force, timestep)
+  env.close()
+  return force
+
+
+def _ramp_until_slid(env, task, target, max_force, timestep):
+  hand_task, physics = env.task, env.dm_env.physics
+  direction = hand_task.hand.right_side_direction * (
+      1.0 if task == 'grab_left' else -1.0)
+  end = 0 if task == 'grab_left' else hand_task.dlo.num_segments - 1
+  body = physics.bind(hand_task.dlo.bodies[end]).element_id
+  keypoint = hand_task.config.controlled_keypoint
+  relative = lambda: (hand_task.step_state.keypoints[keypoint]
+                      - hand_task.step_state.palm).dot(direction)
+  start, force = relative(), 0.0
+  while force < max_force:
+    force += SLIDE_FORCE_RATE * timestep
+    physics.data.xfrc_applied[body, :3] = force * direction
+    *_, terminated, truncated, _ = env.step(target)
+    if terminated or truncated:
+      return math.nan
+    if relative() - start > SLIDE_DISTANCE:
+      return force
+  return math.nan

@@ -50,3 +50,12 @@ def test_a_random_source_without_capture_reports_no_first_step():
                         max_steps=30)
   assert result.steps == 30 and result.capture_rate == 0.0
   assert math.isnan(result.median_first_controlled_step)
+
+
+def test_the_overlapping_capsules_halve_the_force_to_slide_grab_lefts_dlo():
+  """Held in the shipped gait's grasp, the chain of pills catches at its
+  waists: 8.7 N slides it, the smooth DLO 4.2 N (agents.probe)."""
+  pills = probes.slide_force('grab_left', 'paper')
+  smooth = probes.slide_force('grab_left', 'smooth')
+  assert 6.0 < pills < 12.0
+  assert smooth < 0.6 * pills
