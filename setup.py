@@ -41,6 +41,17 @@ setuptools.setup(
                 'deformable linear objects, as a dm_control composer suite.',
     long_description=LONG_DESCRIPTION,
     long_description_content_type='text/markdown',
+    # The SPDX expression (PEP 639, core metadata License-Expression). No
+    # license classifier: setuptools deprecates them, with a build warning.
+    license_expression='Apache-2.0',
+    license_files=['LICENSE'],
+    project_urls={
+        'Paper': 'https://arxiv.org/abs/2312.15204',
+    },
+    classifiers=[
+        'Programming Language :: Python :: 3',
+        'Topic :: Scientific/Engineering :: Artificial Intelligence',
+    ],
     packages=setuptools.find_packages(include=['dexdlo_suite*'])
     + ['dexdlo_suite.assets', AGENTS_PACKAGE],
     package_dir={'dexdlo_suite.assets': 'assets', AGENTS_PACKAGE: 'agents'},
@@ -92,7 +103,7 @@ setuptools.setup(
             # tests/test_packaging.py builds the sdist and the wheel with
             # this environment's setuptools (python -m build --no-isolation).
             'build>=1.2',
-            'setuptools>=70.1',  # bdist_wheel built in.
+            'setuptools>=77',  # bdist_wheel built in; license_expression.
         ],
     },
 )
