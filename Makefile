@@ -1,5 +1,6 @@
-# Two entry points (README): `make demo` (set up, train briefly, evaluate,
-# render) and `make test` (set up, run the tests). Both create .venv.
+# Two entry points (README): `make demo` (set up, evaluate a shipped policy,
+# render it, train briefly) and `make test` (set up, run the tests). Both
+# create .venv.
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
@@ -32,12 +33,20 @@ test: setup
 test-long: setup
 	$(PY) -m pytest -q -m long tests
 
-# A short run with the paper's PPO settings (1e6 steps is --total_steps's
-# default); --resume makes a second `make demo` reuse the finished run.
+# What the suite can do, in about 2 minutes on 2 cores after setup: a shipped
+# policy evaluated at full randomization (JSON, and an MP4 of its first
+# episode), then a short training run with the paper's settings. --resume
+# makes a second `make demo` reuse the finished run.
+DEMO_TASK ?= grab_left
+DEMO_STEPS ?= 8192
 demo: setup
-	$(PY) -m agents.train --task=$(TASK) --total_steps=20000 --eval_episodes=2 --logdir=$(DEMO_DIR) --resume
-	$(PY) -m agents.evaluate --checkpoint=$(DEMO_DIR) --episodes=5 --output=$(DEMO_DIR)/eval.json --video=$(DEMO_DIR)/eval.mp4
-	@echo "Training curves: $(DEMO_DIR)/curves.png  Video: $(DEMO_DIR)/eval.mp4  Table: $(DEMO_DIR)/eval.json"
+	$(PY) -m agents.evaluate --policy=pretrained:$(DEMO_TASK) --episodes=5 --initial_successes=1000 --output=$(DEMO_DIR)/eval.json --video=$(DEMO_DIR)/eval.mp4
+	$(PY) -m agents.train --task=$(DEMO_TASK) --total_steps=$(DEMO_STEPS) --eval_every=4096 --eval_episodes=1 --torch_threads=1 --update_threads=1 --logdir=$(DEMO_DIR)/train --resume
+	@echo
+	@echo "The short run does not succeed yet: the paper trains 1e6 steps, about 2 h on 2 cores (docs/performance.md)."
+	@echo "From scratch, even 1e6 steps give 0 % on the grabs and pull here; the shipped policies were warm-started (README, Training)."
+	@echo "Evaluation of pretrained:$(DEMO_TASK): $(DEMO_DIR)/eval.json  video: $(DEMO_DIR)/eval.mp4"
+	@echo "Short run: $(DEMO_DIR)/train (curves.png, metrics.csv, checkpoints/)"
 
 # The paper's training run of one task and seed (1e6 steps, evaluated every
 # 1e4 on 10 episodes), resumable: run the same command again after a kill.
