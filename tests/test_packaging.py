@@ -114,6 +114,9 @@ def test_wheel_holds_the_packages_and_their_assets(distribution):
   assert not any(name.startswith(('agents/', 'tests/', 'assets/'))
                  for name in names)
   assert b'Description-Content-Type: text/markdown' in metadata
+  assert b'License-Expression: Apache-2.0' in metadata
+  assert b'Project-URL: Paper, https://arxiv.org/abs/2312.15204' in metadata
+  assert any(name.endswith('.dist-info/licenses/LICENSE') for name in names)
 
 
 def test_sdist_holds_every_tracked_source_and_test_file(distribution):
@@ -126,10 +129,11 @@ def test_sdist_holds_every_tracked_source_and_test_file(distribution):
     names = {name[len(root) + 1:] for name in archive.getnames()}
   needed = [path for path in tracked
             if path.startswith(('dexdlo_suite/', 'agents/', 'assets/',
-                                'tests/'))
+                                'tests/', 'docs/examples/'))
+            or re.fullmatch(r'docs/[^/]+\.md', path)
             or path in ('setup.py', 'pyproject.toml', 'MANIFEST.in',
                         'README.md', 'BUILD_NOTES.md', 'Makefile',
-                        'pytest.ini')]
+                        'pytest.ini', 'LICENSE', 'CITATION.cff')]
   missing = [path for path in needed if path not in names]
   assert not missing, f'not in the sdist (MANIFEST.in): {missing}'
 
