@@ -10,7 +10,8 @@ and writes one row each: the shares of steps in the controlled and disabled
 states, the share of episodes that reach the controlled state and the
 median step they first do, X's mean move toward G and the failures. With
 --slide_force_output, also the force it takes to pull the DLO through the
-gait's held grasp, per reading.
+gait's held grasp, per reading. With --closed_loop_output, only whether
+the shipped policy of --task reads the DLO at all.
 """
 
 import dataclasses
@@ -24,7 +25,8 @@ from dexdlo_suite import suite
 from . import metrics
 from . import probes
 
-_TASK = flags.DEFINE_enum('task', None, suite.TASK_NAMES, 'Task to probe.')
+_TASK = flags.DEFINE_enum('task', None, suite.TASK_NAMES, 'Task to probe '
+                          '(with --closed_loop_output: the policy\'s task).')
 _READINGS = flags.DEFINE_list(
     'readings', list(probes.reading_names()),
     f'Readings to compare: any of {", ".join(probes.reading_names())}.')
@@ -37,6 +39,12 @@ _STEPS = flags.DEFINE_integer('steps', 300, 'Control steps per episode at '
                               'most.', lower_bound=1)
 _SEED = flags.DEFINE_integer('seed', 0, 'Seed of the episodes and actions.')
 _OUTPUT = flags.DEFINE_string('output', None, 'CSV file to write.')
+_CLOSED_LOOP_OUTPUT = flags.DEFINE_string(
+    'closed_loop_output', None, 'Instead of the readings: run the shipped '
+    'policy pretrained:<task> --episodes episodes at full randomization as '
+    'it is and with its DLO-derived observations frozen at their first '
+    'values (agents/probes.py `closed_loop`), and write both success rates '
+    'to this CSV.')
 _SLIDE_FORCE_OUTPUT = flags.DEFINE_string(
     'slide_force_output', None, 'With a grab task: also measure each '
     'reading\'s slide force (agents/probes.py `slide_force`) and write it '
@@ -49,6 +57,18 @@ def main(argv):
   """Errors end in one line, `Error: ...` (agents.run_main)."""
   if len(argv) > 1:
     raise app.UsageError(f'Unexpected arguments {argv[1:]}.')
+  if _CLOSED_LOOP_OUTPUT.value:
+    as_is, frozen = probes.closed_loop(f'pretrained:{_TASK.value}',
+                                       _EPISODES.value, seed=_SEED.value)
+    print(f'pretrained:{_TASK.value}: success {as_is:.2f} as it is, '
+          f'{frozen:.2f} with the DLO observations frozen', flush=True)
+    metrics.write_csv(_CLOSED_LOOP_OUTPUT.value,
+                      ('policy', 'episodes', 'success_rate',
+                       'frozen_dlo_success_rate'),
+                      [dict(policy=f'pretrained:{_TASK.value}',
+                            episodes=_EPISODES.value, success_rate=as_is,
+                            frozen_dlo_success_rate=frozen)])
+    return
   if _SLIDE_FORCE_OUTPUT.value and not _TASK.value.startswith('grab'):
     raise app.UsageError('--slide_force_output needs a grab task, got '
                          f'--task={_TASK.value}.')

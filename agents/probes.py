@@ -18,6 +18,10 @@ import math
 
 import numpy as np
 
+from dexdlo_suite import gym_env
+from dexdlo_suite.tasks import observations
+
+from . import episodes
 from . import experiments
 from . import gaits
 from . import ppo
@@ -79,8 +83,8 @@ def _actor(env, seed, source, task):
   raise ValueError(f'Unknown source {source!r}; valid: {", ".join(SOURCES)}.')
 
 
-def probe(task, reading, source, episodes, max_steps, seed=0):
-  """`episodes` episodes of at most `max_steps` control steps of `source`
+def probe(task, reading, source, episode_count, max_steps, seed=0):
+  """`episode_count` episodes of at most `max_steps` control steps of `source`
   on `task` with reading `reading` (no randomization: the curriculum's
   start); returns a `ProbeResult`."""
   env = vec_envs.make_env(
@@ -88,7 +92,7 @@ def probe(task, reading, source, episodes, max_steps, seed=0):
   act = _actor(env, seed, source, task)
   steps = controlled = disabled = captured = 0
   first_steps, moved, failures = [], [], {}
-  for episode in range(episodes):
+  for episode in range(episode_count):
     observation, info = env.reset(seed=seed + episode)
     start, first = info['goal_distance'], None
     for step in range(max_steps):
@@ -110,9 +114,9 @@ def probe(task, reading, source, episodes, max_steps, seed=0):
           info['failure_reason'], 0) + 1
   env.close()
   return ProbeResult(
-      reading=reading, source=source, episodes=episodes, steps=steps,
+      reading=reading, source=source, episodes=episode_count, steps=steps,
       controlled_share=controlled / steps, disabled_share=disabled / steps,
-      capture_rate=captured / episodes,
+      capture_rate=captured / episode_count,
       median_first_controlled_step=(float(np.median(first_steps))
                                     if first_steps else math.nan),
       mean_distance_moved_m=float(np.mean(moved)), failures=failures)
@@ -178,3 +182,53 @@ def _ramp_until_slid(env, task, target, max_force, timestep):
     if relative() - start > SLIDE_DISTANCE:
       return force
   return math.nan
+
+
+# The observations derived from the DLO (paper Table "Observation Space"):
+# what a closed-loop policy must read to act on where the DLO is.
+DLO_OBSERVATIONS = ('dlo_keypoint_positions', 'dlo_to_palm_vectors',
+                    'dlo_to_palm_distances', 'dlo_to_fingertip_distances',
+                    'keypoint_to_goal_distance', 'keypoint_to_goal_vector')
+
+
+def dlo_observation_mask(env):
+  """Which elements of a `DexDLOEnv`'s stacked observation are derived from
+  the DLO (`DLO_OBSERVATIONS`), as a boolean array."""
+  task = env.task
+  spec = env.dm_env.observation_spec()
+  frame = np.concatenate([
+      np.full(int(np.prod(spec[observations.observation_key(task, name)]
+                          .shape)), name in DLO_OBSERVATIONS)
+      for name in observations.enabled_names(task.observation_ablations)])
+  return np.tile(frame, gym_env.FRAME_STACK)
+
+
+def closed_loop(policy_name, episode_count, initial_successes=1000, seed=0):
+  """Success rates of a policy (`episodes.load_policy`'s names) over
+  `episode_count` episodes at `initial_successes`, as it is and with its
+  DLO-derived observations frozen at their values of the episode's first
+  observation. An open-loop policy (one that ignores where the DLO is)
+  succeeds about as often either way. Returns (as_is, frozen)."""
+  policy = episodes.load_policy(policy_name)
+  rates = []
+  for freeze in (False, True):
+    env, *_ = episodes.policy_env(policy.config, policy.curriculum_state,
+                                  initial_successes)
+    mask = dlo_observation_mask(env)
+    first = {}
+
+    def predict(observation, freeze=freeze, mask=mask, first=first):
+      if not freeze:
+        return policy.predict(observation)
+      if first.get('episode') is None:
+        first['episode'] = observation[mask].copy()
+      observation = observation.copy()
+      observation[mask] = first['episode']
+      return policy.predict(observation)
+
+    results = episodes.run_episodes(
+        env, predict, episode_count, seed=seed,
+        on_episode=lambda result, first=first: first.update(episode=None))
+    rates.append(float(np.mean([r['success'] for r in results])))
+    env.close()
+  return tuple(rates)
