@@ -1,17 +1,29 @@
 """Physical fidelity of the chosen simulation settings (`assets/arena.xml`).
 
 Each test is a physical check that a faster setting must also pass before it
-is taken (BUILD_NOTES.md, "Physics settings"): the DLO stays connected, does not
-stretch under the 0.4 kg weight, lies still in the hand, is held by a closed
-hand against gravity, and does not sink into what it rests on.
+is taken (BUILD_NOTES.md, "Physics settings"), measured where the physics can
+break it: under random actions the DLO does not pass through what it hits
+and the hand stays within its joint limits; dropped onto the hand, the DLO
+loses energy, comes to rest and does not sink into what it rests on; the
+string holding the 0.4 kg weight does not stretch; a closed hand holds the
+DLO against gravity.
 
-The `measure_*` functions return the measured quantity so that
-`agents/benchmark.py`-style sweeps can apply them to other settings; the
-tests assert the thresholds of the issue on the settings as shipped.
+The DLO is a chain of bodies on ball joints, in generalized coordinates: its
+capsules cannot come apart and its centre line cannot stretch, whatever the
+physics does, so neither is checked. A blow-up must fail every check: the
+measurements propagate NaN (`np.max`, not `max`), and an episode that ends in
+'physics_divergence' (MuJoCo resets a diverged state, which would then
+measure as healthy) fails the check it happened in.
+
+The `measure_*` functions return the measured quantities so that
+`agents/benchmark.py`-style sweeps can apply them to other settings
+(`configure` changes the compiled model first); the tests assert the
+thresholds on the settings as shipped, and that softer settings fail them.
 """
 
 import dataclasses
 
+import mujoco
 import numpy as np
 import poses
 import pytest
@@ -24,11 +36,30 @@ from dexdlo_suite.tasks import base
 from dexdlo_suite.tasks import grab
 from dexdlo_suite.tasks import pull
 from dm_control import composer
+from dm_control import mjcf
 
-MAX_GAP = 0.001  # m, between consecutive capsules (issue).
-MAX_STRETCH = 0.01  # relative, under the 0.4 kg weight (issue).
+# Ours: under random actions the DLO hits the floor and is slammed by the
+# fingers; it must never sink as deep as its radius (the paper's 20 mm) into
+# what it hits, i.e. its centre line never enters another body. Measured:
+# 15 mm (an impact on the floor); with soft contacts (solref 0.1 s) 99 mm.
+MAX_IMPACT_DEPTH = 0.020  # m
+# Ours: how far a hand joint may go beyond its range under random actions.
+# Measured: 4.5 mrad; with the joint limits disabled 12.6 mrad.
+MAX_LIMIT_VIOLATION = 0.01  # rad
 MAX_REST_SPEED = 0.001  # m/s, keypoints of a DLO at rest in the hand (issue).
 MAX_PENETRATION = 0.002  # m, DLO contacts at rest (issue).
+# Ours: once the DLO has landed on the still hand, the system's mechanical
+# energy (MuJoCo's kinetic plus potential) may not rise by more than this in
+# a control step: a passive DLO on a still hand only loses energy. Measured:
+# it never rises (the largest change is -1e-5 J); underdamped contacts
+# (solref 0.004 s, damping ratio 0.1) make it rise without bound.
+MAX_ENERGY_RISE = 1e-4  # J per control step
+ENERGY_FROM = 0.5  # s: the DLO has landed and the hand holds its hook.
+# Ours: the string's length limit is a soft constraint (`pull.STRING_SOLREF`,
+# "inextensible when taut"); under the 0.4 kg weight hanging still it may
+# stretch by this fraction of its length. Measured: 4e-5; with MuJoCo's
+# default softness (solref 0.02 s) 6e-4.
+MAX_STRETCH = 1e-4
 # Ours: "after settling" -- the draped DLO's slowest mode (slide on the
 # floor) decays below 1 mm/s after about 2.7 s with the shipped settings
 # (0.8 mm/s at 4 s).
@@ -66,41 +97,17 @@ def make_env(task_name='grab_right', seed=0, task=None):
                     environment_kwargs={'random_state': seed})
 
 
-def capsule_gaps(physics, dlo):
-  """(n-1,) distances between the touching ends of consecutive capsules'
-  centre-line segments (each spans the full segment length), m."""
-  capsules = physics.bind(dlo.capsules)
-  centres = np.array(capsules.xpos)
-  axes = np.array(capsules.xmat).reshape(-1, 3, 3)[:, :, 2]
-  half = 0.5 * dlo.segment_length
-  ends = centres[:, None] + np.array([-1.0, 1.0])[None, :, None] * half * (
-      axes[:, None])  # (n, 2, 3)
-  pairwise = np.linalg.norm(ends[:-1, :, None] - ends[1:, None, :], axis=-1)
-  return pairwise.reshape(len(centres) - 1, -1).min(axis=1)
+class DivergedError(AssertionError):
+  """A measured episode ended in 'physics_divergence'."""
 
 
-def centre_line_length(physics, dlo):
-  """Tip to tip along the joint centres, m."""
-  points = ([physics.bind(dlo.first_tip_site).xpos]
-            + [_shared_end(physics, dlo, i)
-               for i in range(dlo.num_segments - 1)]
-            + [physics.bind(dlo.last_tip_site).xpos])
-  points = np.array(points)
-  return float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
-
-
-def _shared_end(physics, dlo, i):
-  """The end that capsule i shares with capsule i+1 (midpoint of the two
-  closest ends)."""
-  capsules = physics.bind(dlo.capsules)
-  centres = np.array(capsules.xpos)[i:i + 2]
-  axes = np.array(capsules.xmat).reshape(-1, 3, 3)[i:i + 2, :, 2]
-  half = 0.5 * dlo.segment_length
-  ends = centres[:, None] + np.array([-1.0, 1.0])[None, :, None] * half * (
-      axes[:, None])
-  distances = np.linalg.norm(ends[0][:, None] - ends[1][None], axis=-1)
-  a, b = np.unravel_index(np.argmin(distances), distances.shape)
-  return 0.5 * (ends[0][a] + ends[1][b])
+def _step(env, action):
+  """env.step, refusing a diverged step: MuJoCo resets a diverged state,
+  which every later measurement would find healthy."""
+  timestep = env.step(action)
+  if timestep.last() and env.task.failure_reason == 'physics_divergence':
+    raise DivergedError(f'the physics diverged: {env.task.divergence_cause}')
+  return timestep
 
 
 def arc_position(keypoints, point, spacing):
@@ -124,7 +131,16 @@ def dlo_contact_depth(physics, dlo):
                    for g1, g2 in zip(contact.geom1, contact.geom2)], bool)
   if not mask.any():
     return 0.0
-  return float(max(0.0, -np.min(contact.dist[mask])))
+  # np.maximum, not max: a NaN distance must not read as no penetration.
+  return float(np.maximum(0.0, -np.min(contact.dist[mask])))
+
+
+def joint_limit_violation(physics, hand):
+  """How far (rad, >= 0) the hand's joints are beyond their ranges, the
+  largest over the joints (NaN for a NaN angle)."""
+  joints = physics.bind(hand.joints)
+  angle, (low, high) = np.array(joints.qpos), np.array(joints.range).T
+  return float(np.max(np.maximum(0.0, np.maximum(low - angle, angle - high))))
 
 
 def _target(env, fractions):
@@ -145,38 +161,43 @@ def _rest_action(env):
 # --- Measurements. ---
 
 
-def measure_gaps_random(seconds=2.0, seed=0, configure=None):
-  """Largest capsule gap over an episode with random actions (grab_right)."""
+def measure_random_actions(seconds=2.0, seed=0, configure=None):
+  """(deepest DLO contact, largest hand joint-limit violation) over an
+  episode of uniformly random actions (grab_right), m and rad."""
   env = make_env('grab_right', seed)
   env.reset()
   if configure:
     configure(env.physics)
   rng = np.random.RandomState(seed)
   spec = env.action_spec()
-  worst = 0.0
+  depths, violations = [], []
   for _ in range(_steps(seconds)):
-    env.step(rng.uniform(spec.minimum, spec.maximum))
-    worst = max(worst, capsule_gaps(env.physics, env.task.dlo).max())
-  return worst
+    _step(env, rng.uniform(spec.minimum, spec.maximum))
+    depths.append(dlo_contact_depth(env.physics, env.task.dlo))
+    violations.append(joint_limit_violation(env.physics, env.task.hand))
+  return float(np.max(depths)), float(np.max(violations))
 
 
 def measure_fall_onto_hand(seconds=SETTLE_SECONDS + REST_WINDOW,
                            configure=None):
-  """(largest gap, deepest DLO contact at the end, fastest speed of a
-  keypoint on the hand over the last REST_WINDOW s) for the DLO dropped 10 cm onto the hand held
-  in a hook (an open hand lets it roll off the fingers); it drapes over the
-  hand onto the floor 12 cm below the palm."""
+  """(largest rise of the mechanical energy in a control step from
+  ENERGY_FROM on, deepest DLO contact at the end, fastest speed of a
+  keypoint on the hand over the last REST_WINDOW s) for the DLO dropped
+  10 cm onto the hand held in a hook (an open hand lets it roll off the
+  fingers); it drapes over the hand onto the floor 12 cm below the palm."""
   env = make_env('grab_right')
   env.reset()
+  physics = env.physics
+  physics.model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
   if configure:
-    configure(env.physics)
+    configure(physics)
   action = poses.target(env, poses.HOOK)
-  worst_gap = 0.0
-  keypoints = []
+  keypoints, energy = [], []
   for _ in range(_steps(seconds)):
-    env.step(action)
-    worst_gap = max(worst_gap, capsule_gaps(env.physics, env.task.dlo).max())
+    _step(env, action)
     keypoints.append(env.task.step_state.keypoints.copy())
+    energy.append(float(np.sum(physics.data.energy)))
+  energy_rise = float(np.max(np.diff(energy[_steps(ENERGY_FROM):])))
   tail = np.array(keypoints[-_steps(REST_WINDOW) - 1:])
   # The keypoints on the hand (within the drop rule's reach of the palm):
   # the draped ends creep on the floor at about 1 mm/s for seconds more.
@@ -186,29 +207,31 @@ def measure_fall_onto_hand(seconds=SETTLE_SECONDS + REST_WINDOW,
   assert on_hand.any(), 'the DLO is not on the hand'
   speed = np.linalg.norm(np.diff(tail[:, on_hand], axis=0), axis=-1).max() / (
       base.CONTROL_TIMESTEP)
-  return worst_gap, dlo_contact_depth(env.physics, env.task.dlo), speed
+  return energy_rise, dlo_contact_depth(physics, env.task.dlo), speed
 
 
-def measure_hanging_stretch(seconds=1.5, configure=None):
-  """Largest relative change of the DLO's centre-line length while the
-  0.4 kg weight hangs on it (pull task, open hand)."""
-  task = pull.Pull(pull.default_config(), weight_mass=props.MAX_WEIGHT_MASS)
+def measure_hanging_stretch(seconds=0.35, configure=None):
+  """(largest stretch of the string beyond its length limit, as a fraction
+  of the limit; whether the string was taut) while the 0.4 kg weight hangs
+  still beneath the pulley on it: pull with P_0's end pinned (the pulley's
+  side of the string fixed), the hand open. The DLO, no longer held, drops
+  from the hand after about 0.4 s (the episode's end)."""
+  config = dataclasses.replace(pull.default_config(), anchored_end='first')
+  task = pull.Pull(config, weight_mass=props.MAX_WEIGHT_MASS)
   env = make_env(task=task)
   env.reset()
   if configure:
     configure(env.physics)
-  dlo = env.task.dlo
-  nominal = dlo.segment_length * dlo.num_segments
   action = _rest_action(env)
-  worst = 0.0
+  stretches = []
   tension_seen = False
   for _ in range(_steps(seconds)):
-    env.step(action)
-    length = centre_line_length(env.physics, dlo)
-    worst = max(worst, abs(length - nominal) / nominal)
+    assert not _step(env, action).last(), env.task.failure_reason
     string = env.physics.bind(task.string)
-    tension_seen |= bool(string.length >= string.range[1] - 1e-3)
-  return worst, tension_seen
+    limit = float(string.range[1])
+    stretches.append((float(string.length) - limit) / limit)
+    tension_seen |= bool(string.length >= limit - 1e-3)
+  return float(np.max(stretches)), tension_seen
 
 
 def measure_hold(hold_seconds=HOLD_SECONDS, closed=True, configure=None):
@@ -263,33 +286,81 @@ def measure_hold(hold_seconds=HOLD_SECONDS, closed=True, configure=None):
 # --- Tests on the shipped settings. ---
 
 
-def test_capsule_gaps_are_measured_between_touching_ends():
+def test_the_measurements_see_penetration_limit_violation_and_nan():
   env = make_env()
   env.reset()
-  gaps = capsule_gaps(env.physics, env.task.dlo)
-  assert gaps.shape == (env.task.dlo.num_segments - 1,)
-  assert gaps.max() < 1e-9
-  length = centre_line_length(env.physics, env.task.dlo)
-  dlo = env.task.dlo
-  np.testing.assert_allclose(length, dlo.segment_length * dlo.num_segments,
-                             rtol=1e-9)
+  physics, task = env.physics, env.task
+  assert dlo_contact_depth(physics, task.dlo) == 0.0  # In the air.
+  assert joint_limit_violation(physics, task.hand) == 0.0
+  # The straight DLO moved away from the hand and lowered 5 mm into the
+  # floor.
+  root = physics.bind(mjcf.get_frame_freejoint(task.dlo.mjcf_model))
+  capsules = physics.bind(task.dlo.capsules)
+  lowest = np.min(capsules.xpos[:, 2]) - task.dlo.radius
+  root.qpos[:3] += [1.5, 1.5, task.config.floor_height - 0.005 - lowest]
+  physics.forward()
+  assert dlo_contact_depth(physics, task.dlo) == pytest.approx(0.005,
+                                                               abs=1e-4)
+  joints = physics.bind(task.hand.joints)
+  joints.qpos[3] = joints.range[3][1] + 0.02
+  assert joint_limit_violation(physics, task.hand) == pytest.approx(0.02)
+  joints.qpos[3] = np.nan
+  assert np.isnan(joint_limit_violation(physics, task.hand))
 
 
-def test_dlo_stays_connected_under_random_actions():
-  assert measure_gaps_random() < MAX_GAP
+def test_dlo_does_not_pass_through_what_it_hits_under_random_actions():
+  depth, violation = measure_random_actions()
+  assert depth < MAX_IMPACT_DEPTH
+  assert violation < MAX_LIMIT_VIOLATION
 
 
-def test_dlo_falling_onto_the_hand_stays_connected_settles_and_does_not_sink():
-  gap, depth, speed = measure_fall_onto_hand()
-  assert gap < MAX_GAP
+def test_dlo_falling_onto_the_hand_loses_energy_settles_and_does_not_sink():
+  energy_rise, depth, speed = measure_fall_onto_hand()
+  assert energy_rise < MAX_ENERGY_RISE
   assert depth < MAX_PENETRATION
   assert speed < MAX_REST_SPEED
 
 
-def test_dlo_does_not_stretch_under_the_heaviest_weight():
+def test_the_string_does_not_stretch_under_the_heaviest_weight():
   stretch, tension_seen = measure_hanging_stretch()
   assert tension_seen, 'the string never became taut: the test measured no load'
   assert stretch < MAX_STRETCH
+
+
+def _soft_contacts(physics):
+  physics.model.geom_solref[:] = (0.1, 1.0)
+
+
+def _underdamped_contacts(physics):
+  physics.model.geom_solref[:] = (0.004, 0.1)
+
+
+def _no_joint_limits(physics):
+  physics.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_LIMIT)
+
+
+def _soft_string(physics):
+  physics.model.tendon_solref_lim[:] = (0.02, 1.0)
+
+
+def _fails(measure, configure, index, limit):
+  try:
+    return not measure(configure=configure)[index] < limit
+  except DivergedError:
+    return True
+
+
+@pytest.mark.parametrize('measure, configure, index, limit', [
+    (measure_random_actions, _soft_contacts, 0, MAX_IMPACT_DEPTH),
+    (measure_random_actions, _no_joint_limits, 1, MAX_LIMIT_VIOLATION),
+    (measure_fall_onto_hand, _underdamped_contacts, 0, MAX_ENERGY_RISE),
+    (measure_hanging_stretch, _soft_string, 0, MAX_STRETCH),
+], ids=['soft_contacts', 'no_joint_limits', 'underdamped_contacts',
+        'soft_string'])
+def test_softer_physics_fails_the_checks(measure, configure, index, limit):
+  # The checks have teeth: settings that break the physics they measure
+  # fail them (or diverge, which fails every check).
+  assert _fails(measure, configure, index, limit)
 
 
 def test_closed_hand_holds_the_dlo_against_gravity():
