@@ -195,10 +195,15 @@ _SCENES = {
              (True, True)),
     'above_the_hand': (np.linspace([-0.5, -0.7, 1.0], [0.5, 0.7, 1.0], 25),
                        (False, False)),
+    # The curtain's top (geometry.DISABLED_SURFACE_HEIGHT, ours: 0.15 m
+    # above the forearm's axis) at x 0.1: 0.15 + 0.01 * 0.1 / 0.213 =
+    # 0.1547 m; 1 mm under it and 1 mm over it.
     'just_under_the_curtain_top': (
-        np.linspace([0.1, -0.7, 0.14], [0.1, 0.7, 0.14], 25), (False, True)),
+        np.linspace([0.1, -0.7, 0.1537], [0.1, 0.7, 0.1537], 25),
+        (False, True)),
     'just_over_the_curtain_top': (
-        np.linspace([0.1, -0.7, 0.16], [0.1, 0.7, 0.16], 25), (False, False)),
+        np.linspace([0.1, -0.7, 0.1557], [0.1, 0.7, 0.1557], 25),
+        (False, False)),
 }
 
 

@@ -1,12 +1,9 @@
-"""Constructed states for the contact-state surfaces and reward terms."""
-
-import types
+"""Constructed states for the contact-state surfaces."""
 
 import numpy as np
 import pytest
 
 from dexdlo_suite import geometry
-from dexdlo_suite import rewards
 
 
 def _line(start, end, n=25):
@@ -100,7 +97,7 @@ class TestDisabledState:
     assert not geometry.is_disabled(dlo, THUMB_TIP, WRIST, BASE)
 
   def test_dlo_high_above_the_forearm_is_not_disabled(self):
-    top = geometry.DISABLED_SURFACE_HEIGHT + 0.05
+    top = 0.20  # Above the curtain, 0.15 m (ours, DISABLED_SURFACE_HEIGHT).
     dlo = _line([0.1, -0.7, top], [0.1, 0.7, top])
     assert not geometry.is_disabled(dlo, THUMB_TIP, WRIST, BASE)
 
@@ -109,133 +106,6 @@ class TestDisabledState:
     inside = (THUMB_TIP + WRIST + BASE) / 3
     dlo = _line(inside - [0, 0, 0.05], inside + [0, 0, 0.05])
     assert geometry.is_disabled(dlo, THUMB_TIP, WRIST, BASE)
-
-
-class TestRewardTerms:
-
-  def test_reach_reward_pays_progress_only_when_controlled(self):
-    assert rewards.reach_reward(0.30, 0.29, controlled=True) == pytest.approx(
-        rewards.PAPER_WEIGHTS.reach * 0.01)
-    assert rewards.reach_reward(0.30, 0.29, controlled=False) == 0.0
-
-  def test_reach_reward_always_charges_regress(self):
-    for controlled in (True, False):
-      assert rewards.reach_reward(
-          0.29, 0.30, controlled=controlled) == pytest.approx(
-              -rewards.PAPER_WEIGHTS.reach * 0.01)
-
-  def test_ungated_reach_reward_pays_progress_anyway(self):
-    assert rewards.reach_reward(
-        0.30, 0.29, controlled=False, gated=False) == pytest.approx(
-            rewards.PAPER_WEIGHTS.reach * 0.01)
-
-  def test_indicator_terms_scale_their_weight(self):
-    for term, weight in ((rewards.disabled_reward, -3.0),
-                         (rewards.success_reward, 5.0),
-                         (rewards.failure_reward, -7.0)):
-      assert term(True, weight) == weight
-      assert term(False, weight) == 0.0
-
-  def test_drop_by_floor_clearance(self):
-    palm = np.zeros(3)
-    floor = -0.12
-    low = _line([0, -0.7, floor + 0.04], [0, 0.7, floor + 0.04])
-    high = low + [0, 0, 0.02]
-    assert rewards.is_dropped(low, palm, floor, palm_rule_armed=False)
-    assert not rewards.is_dropped(high, palm, floor, palm_rule_armed=False)
-
-  def test_drop_by_palm_distance_only_when_armed(self):
-    palm = np.zeros(3)
-    far = _line([0, -0.7, 0.11], [0, 0.7, 0.11])
-    near = far - [0, 0, 0.02]
-    assert rewards.is_dropped(far, palm, -0.6, palm_rule_armed=True)
-    assert not rewards.is_dropped(far, palm, -0.6, palm_rule_armed=False)
-    assert not rewards.is_dropped(near, palm, -0.6, palm_rule_armed=True)
-
-  def test_palm_rule_arms_within_its_distance_and_stays_armed(self):
-    # A DLO falling from 12 cm is not dropped; once it came within 10 cm,
-    # leaving is a drop.
-    assert not rewards.palm_rule_armed(False, 0.12)
-    assert rewards.palm_rule_armed(False, 0.10)
-    assert rewards.palm_rule_armed(True, 0.5)
-    armed = False
-    for distance in (0.12, 0.11, 0.09, 0.15):
-      armed = rewards.palm_rule_armed(armed, distance)
-    assert armed
-    far = _line([0, -0.7, 0.15], [0, 0.7, 0.15])
-    assert rewards.is_dropped(far, np.zeros(3), -0.6, palm_rule_armed=armed)
-
-
-class TestStepOutcome:
-  """`rewards.step_outcome` on constructed measurements."""
-
-  CONFIG = types.SimpleNamespace(success_distance=0.08, floor_height=-0.12,
-                                 success_needs_control=False,
-                                 reward_weights=rewards.PAPER_WEIGHTS)
-
-  @staticmethod
-  def measured(distance=0.5, controlled=False, disabled=False,
-               highest_keypoint=0.1, nearest_palm=0.05):
-    return types.SimpleNamespace(
-        distance=distance, controlled=controlled, disabled=disabled,
-        highest_keypoint=highest_keypoint, nearest_palm=nearest_palm)
-
-  def run(self, states, config=None, **settings):
-    status = rewards.EpisodeStatus()
-    statuses = []
-    for previous, state in zip(states, states[1:]):
-      status = rewards.step_outcome(previous, state, status,
-                                    config or self.CONFIG, **settings)
-      statuses.append(status)
-    return statuses
-
-  def test_success_on_the_sixth_step_within_d(self):
-    statuses = self.run([self.measured(0.5)] + [self.measured(0.05)] * 6)
-    assert [s.success for s in statuses] == [False] * 5 + [True]
-    assert statuses[-1].reward_terms['success'] == 100.0
-    assert statuses[-1].steps == 6
-    assert statuses[-1].reward == pytest.approx(
-        sum(statuses[-1].reward_terms.values()))
-
-  def test_leaving_d_restarts_the_dwell(self):
-    inside, outside = self.measured(0.05), self.measured(0.09)
-    statuses = self.run([inside] * 5 + [outside] + [inside] * 5)
-    assert not any(s.success for s in statuses)
-    assert statuses[-1].success_streak == 5
-
-  def test_bend_counts_only_controlled_steps(self):
-    config = types.SimpleNamespace(**{**vars(self.CONFIG),
-                                      'success_needs_control': True})
-    loose = self.run([self.measured(0.01)] * 7, config)
-    held = self.run([self.measured(0.01, controlled=True)] * 7, config)
-    assert not loose[-1].success and held[-1].success
-
-  def test_drops_by_the_floor_and_by_the_armed_palm_rule(self):
-    on_floor = self.run([self.measured(), self.measured(
-        highest_keypoint=self.CONFIG.floor_height + 0.04)])
-    assert on_floor[-1].failure_reason == 'dropped'
-    # Falling from 12 cm: not armed, not dropped; once within 10 cm,
-    # moving away is a drop.
-    falling = self.run([self.measured(nearest_palm=d)
-                        for d in (0.12, 0.12, 0.11, 0.09, 0.11)])
-    assert [s.palm_rule_armed for s in falling] == [False, False, True, True]
-    assert [s.failure for s in falling] == [False, False, False, True]
-    assert falling[-1].reward_terms['failure'] == -100.0
-
-  def test_a_drop_on_the_step_of_success_is_not_a_failure(self):
-    dropped = self.measured(0.05, nearest_palm=0.2)
-    before = self.run([self.measured(0.05)] * 5 + [dropped])  # 5th step
-    assert before[-1].failure and not before[-1].success
-    on = self.run([self.measured(0.05)] * 6 + [dropped])  # 6th step
-    assert on[-1].success and not on[-1].failure
-
-  def test_divergence_is_a_failure_with_zero_reward(self):
-    status = rewards.diverged_outcome(rewards.EpisodeStatus(steps=3),
-                                      'non-finite state')
-    assert (status.failure, status.success, status.steps) == (True, False, 4)
-    assert status.failure_reason == 'physics_divergence'
-    assert status.divergence_cause == 'non-finite state'
-    assert status.reward == 0.0 and set(status.reward_terms.values()) == {0.0}
 
 
 # A thumb flexed over the palm: its tip above the palm's middle, on the

@@ -110,10 +110,13 @@ def test_fused_adam_step_matches_default_adam():
 def test_paper_network_and_adam_settings():
   model = ppo.make_ppo(env_util.make_vec_env(_Reach, n_envs=1, seed=0),
                        seed=0)
-  linear = [m for m in model.policy.mlp_extractor.policy_net
-            if isinstance(m, torch.nn.Linear)]
-  assert [m.out_features for m in linear] == list(ppo.NET_ARCH)
-  assert isinstance(model.policy.mlp_extractor.policy_net[1], torch.nn.ReLU)
+  # Paper Sec. "DexDLO Framework": 1024-512-128 nodes with ReLU, for the
+  # policy and the value function alike.
+  for net in (model.policy.mlp_extractor.policy_net,
+              model.policy.mlp_extractor.value_net):
+    linear = [m for m in net if isinstance(m, torch.nn.Linear)]
+    assert [m.out_features for m in linear] == [1024, 512, 128]
+    assert all(isinstance(m, torch.nn.ReLU) for m in net[1::2])
   group = model.policy.optimizer.param_groups[0]
   assert (group['lr'], group['eps'], group['betas'], group['fused']) == (
       3e-4, 1e-5, (0.9, 0.999), True)

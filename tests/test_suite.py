@@ -20,10 +20,8 @@ from dexdlo_suite.hands import shadow_hand_constants as hand_consts
 from dexdlo_suite.tasks import actions
 from dexdlo_suite.tasks import bend
 from dexdlo_suite.tasks import config as config_module
-from dexdlo_suite.tasks import end_tip_control
 from dexdlo_suite.tasks import grab
 from dexdlo_suite.tasks import observations
-from dexdlo_suite.tasks import pull
 
 TASKS = suite.TASK_NAMES
 PAPER_SIZES = {
@@ -246,7 +244,7 @@ class TestInitialGeometry:
     pulley = physics.bind(task.pulley.string_site).xpos.copy()
     hook = physics.bind(task.weight.hook_site).xpos.copy()
     np.testing.assert_allclose(hook[:2], pulley[:2], atol=1e-9)
-    assert pulley[2] - hook[2] == pytest.approx(pull.HANG_DEPTH)
+    assert pulley[2] - hook[2] == pytest.approx(0.50)  # ours, pull.HANG_DEPTH
     tip = physics.bind(task.dlo.first_tip_site).xpos
     assert np.dot(pulley - tip, shadow_hand.RIGHT_SIDE_DIRECTION) > 0
     assert hook[2] > task.config.floor_height
@@ -355,8 +353,10 @@ class TestEpisodeEnds:
     assert steps[-1].discount == 1.0
     assert not env.task.success and not env.task.failure
 
-  @pytest.mark.parametrize('name, steps', [('grab_right', 1500),
-                                           ('pull', 3000), ('bend', 1500)])
+  # Paper "Experiment Setup": 1500 steps, 3000 for pulling.
+  @pytest.mark.parametrize('name, steps', [
+      ('grab_right', 1500), ('grab_left', 1500), ('pull', 3000),
+      ('end_tip_control', 1500), ('bend', 1500)])
   def test_episode_limits_are_the_papers(self, name, steps):
     assert _load(name).task.config.episode_steps == steps
 
@@ -387,8 +387,16 @@ class TestTaskDefinitions:
       env.reset()
       state = env.task.step_state
       centre = 0.5 * (state.keypoints[0] + state.palm)
-      assert np.linalg.norm(env.task.goal - centre) <= (
-          end_tip_control.GOAL_BALL_RADIUS)
+      assert np.linalg.norm(env.task.goal - centre) <= 0.1
+    # Paper "DLO End-tip position control": G is sampled in a ball of radius
+    # 0.1 m: 4000 goals fill it to its surface, uniformly (half of them
+    # within 0.1 / 2 ** (1/3) m; standard error 0.8 %).
+    distances = np.linalg.norm([
+        env.task._sample_goal(env.physics, np.random.RandomState(i))  # pylint: disable=protected-access
+        for i in range(4000)] - centre, axis=1)
+    assert 0.099 < distances.max() <= 0.1
+    assert np.mean(distances < 0.1 / 2 ** (1 / 3)) == pytest.approx(0.5,
+                                                                    abs=0.032)
 
   def test_bend_goal_is_beneath_x_and_only_height_counts(self):
     env = _load('bend', seed=4)
@@ -398,6 +406,11 @@ class TestTaskDefinitions:
       goal = env.task.goal
       np.testing.assert_allclose(goal[:2], x0[:2])
       assert 0.1 <= x0[2] - goal[2] <= 0.4
+    # Paper "DLO Bending": G is 0.1 m to 0.4 m beneath X; 2000 goals reach
+    # both ends.
+    depths = np.array([x0[2] - env.task._sample_goal(  # pylint: disable=protected-access
+        env.physics, np.random.RandomState(i))[2] for i in range(2000)])
+    assert 0.1 <= depths.min() < 0.101 and 0.399 < depths.max() <= 0.4
     task = env.task
     assert task.goal_distance(np.array([5.0, 5.0, 1.0]),
                               np.array([0.0, 0.0, 0.98])) == pytest.approx(0.02)
