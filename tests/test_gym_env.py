@@ -143,7 +143,7 @@ def test_success_is_terminated(env):
   assert (terminated, truncated) == (True, False)
   assert info['is_success'] and not info['is_failure']
   assert step == 6  # > 5 steps within d (paper "Success reward").
-  assert info['reward_terms']['success'] > 0
+  assert info['reward_terms']['success'] == 100.0  # lambda_3
 
 
 def test_failure_is_terminated(env):
@@ -152,7 +152,7 @@ def test_failure_is_terminated(env):
   assert (terminated, truncated) == (True, False)
   assert info['is_failure'] and not info['is_success']
   assert step == 1
-  assert info['reward_terms']['failure'] < 0
+  assert info['reward_terms']['failure'] == -100.0  # lambda_4
 
 
 def test_task_step_limit_is_truncated(env):
@@ -210,13 +210,29 @@ def test_dm_env_policy_sees_what_the_gym_env_sees():
   env.close()
 
 
+# The one warning the checkers give: Gymnasium's on the observation Box's
+# bounds, which are -inf and inf (positions and velocities are unbounded).
+_UNBOUNDED_BOX = r'.*A Box observation space (minimum|maximum) value is -?infinity'
+# Each registered id builds its task: the class and X = P_i (paper Sec.
+# "Goal-conditioned DLO Manipulation").
+_TASKS = {'grab_right': ('Grab', 2), 'grab_left': ('Grab', 22),
+          'pull': ('Pull', 4), 'end_tip_control': ('EndTipControl', 0),
+          'bend': ('Bend', 11)}
+
+
 @pytest.mark.parametrize('task', suite.TASK_NAMES)
 def test_registered_ids_pass_the_env_checkers(task):
   env = gymnasium.make(gym_env.gym_id(task))
   assert isinstance(env.unwrapped, gym_env.DexDLOEnv)
-  assert env.unwrapped.task.__class__.__name__ != ''
+  built = env.unwrapped.task
+  assert (type(built).__name__, built.config.controlled_keypoint) == (
+      _TASKS[task])
   with warnings.catch_warnings():
-    warnings.simplefilter('ignore')  # Unbounded observation Box.
+    # Any other warning (an observation outside the space, a wrong dtype,
+    # a non-deterministic reset, ...) fails the test.
+    warnings.simplefilter('error')
+    warnings.filterwarnings('ignore', message=_UNBOUNDED_BOX,
+                            category=UserWarning)
     env_checker.check_env(env.unwrapped)
     sb3_env_checker.check_env(env.unwrapped)
   env.close()
