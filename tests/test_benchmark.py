@@ -1,5 +1,8 @@
 """The benchmark binary's measurements run and are consistent (short runs)."""
 
+import types
+
+import mujoco
 import numpy as np
 import pytest
 
@@ -7,42 +10,93 @@ from agents import benchmark
 from dexdlo_suite import suite
 
 
-def test_physics_replay_reproduces_the_environment_states():
-  # The ceiling is only meaningful if the replay steps the same states: one
-  # replayed control step from a snapshot lands where the env landed.
+def _recording_mjdata(monkeypatch):
+  """Makes `mujoco.MjData` record the MjData it makes (`_replay`'s)."""
+  made = []
+  real = mujoco.MjData
+
+  def make(model):
+    made.append(real(model))
+    return made[-1]
+
+  monkeypatch.setattr(mujoco, 'MjData', make)
+  return made
+
+
+def test_the_replay_lands_on_the_environments_own_states(monkeypatch):
+  # The ceiling is only meaningful if the replay steps the same states: each
+  # control step replayed from the snapshot before it lands where the
+  # environment landed, in its qpos, qvel and act.
   env = suite.load('dexdlo', 'grab_right', environment_kwargs={'random_state': 0})
   env.reset()
-  data = env.physics.data.ptr
+  data, model = env.physics.data.ptr, env.physics.model.ptr
+  made = _recording_mjdata(monkeypatch)
   actions = benchmark.random_actions(env.action_spec(),
                                      np.random.RandomState(0), 5)
   for action in actions:
     state = benchmark._snapshot(data)  # pylint: disable=protected-access
     env.step(action)
-  import mujoco  # pylint: disable=g-import-not-at-top
-  replay = mujoco.MjData(env.physics.model.ptr)
-  model = env.physics.model.ptr
-  seconds = benchmark._replay([(model, state, data.ctrl.copy())])  # pylint: disable=protected-access
-  assert seconds > 0
-  # _replay steps its own MjData; redo it here to compare the landing state.
-  qpos, qvel, act, warmstart = state
-  replay.qpos[:], replay.qvel[:], replay.act[:] = qpos, qvel, act
-  replay.qacc_warmstart[:], replay.ctrl[:] = warmstart, data.ctrl
-  mujoco.mj_step(model, replay, benchmark.PHYSICS_SUBSTEPS)
-  np.testing.assert_allclose(replay.qpos, data.qpos, atol=1e-9)
+    seconds = benchmark._replay([(model, state, data.ctrl.copy())])  # pylint: disable=protected-access
+    assert np.isfinite(seconds) and seconds > 0
+    replayed = made[-1]
+    for field in ('qpos', 'qvel', 'act'):
+      np.testing.assert_allclose(getattr(replayed, field), getattr(data, field),
+                                 rtol=0, atol=1e-12, err_msg=field)
+  assert len(made) == len(actions)
 
 
-def test_measure_steps_reports_positive_rates():
+class _Clock:
+  """A perf_counter for `agents.benchmark` that a test drives: each
+  environment step takes ENV_STEP s and each `mujoco.mj_step` outside it
+  MJ_STEP s."""
+  ENV_STEP = 0.010
+  MJ_STEP = 0.001
+
+  def __init__(self, monkeypatch, env):
+    self.now = 0.0
+    self._in_env = False
+    monkeypatch.setattr(benchmark, 'time',
+                        types.SimpleNamespace(perf_counter=lambda: self.now))
+    env_step, mj_step = env.step, mujoco.mj_step
+
+    def step(action):
+      self._in_env = True
+      try:
+        return env_step(action)
+      finally:
+        self._in_env = False
+        self.now += self.ENV_STEP
+
+    def physics_step(model, data, nstep=1):
+      mj_step(model, data, nstep)
+      if not self._in_env:
+        self.now += self.MJ_STEP * nstep
+
+    monkeypatch.setattr(env, 'step', step)
+    monkeypatch.setattr(mujoco, 'mj_step', physics_step)
+
+
+def test_measure_steps_reports_the_rates_of_the_time_spent(monkeypatch):
   env = suite.load('dexdlo', 'end_tip_control',
                    environment_kwargs={'random_state': 0})
+  _Clock(monkeypatch, env)
   actions = benchmark.random_actions(env.action_spec(),
                                      np.random.RandomState(0), 20)
   result = benchmark.measure_steps(env, actions, block=10)
-  assert result['steps'] == 20
-  assert result['env_steps_per_s'] > 0 and result['physics_steps_per_s'] > 0
-  assert np.isfinite(result['overhead'])
+  # 10 ms an environment step, 5 substeps of 1 ms a replayed one.
+  assert (result['steps'], result['episodes_ended']) == (20, 0)
+  assert result['env_steps_per_s'] == pytest.approx(100.0)
+  assert result['physics_steps_per_s'] == pytest.approx(200.0)
+  assert result['overhead'] == pytest.approx(1.0)
+  assert result['overhead_median_block'] == pytest.approx(1.0)
+  assert result['env_steps_per_s_best_block'] == pytest.approx(100.0)
+  assert result['physics_steps_per_s_best_block'] == pytest.approx(200.0)
+  assert result['reset_ms_in_run'] is None
   table = benchmark.format_table([dict(
       result, task='end_tip_control', vec_steps_per_s={})])
-  assert 'end_tip_control' in table
+  row = table.splitlines()[2]
+  assert row.startswith('| end_tip_control ') and '| 100 ' in row, table
+  assert '| 200 ' in row and '| 100% ' in row, table
 
 
 def test_median_interval_is_the_order_statistics_interval():
@@ -67,14 +121,14 @@ def test_median_interval_is_the_order_statistics_interval():
   assert hits / 2000 > 0.94
 
 
-def test_measure_vec_reports_throughput_and_scaling():
+def test_measure_vec_reports_throughput_and_scaling(monkeypatch):
+  # Each perf_counter reading 1 s after the last: every block of
+  # 20 // 2 = 10 vector steps takes 1 s, so n environments make 10 n steps/s.
+  clock = iter(range(10**6))
+  monkeypatch.setattr(benchmark, 'time', types.SimpleNamespace(
+      perf_counter=lambda: float(next(clock))))
   result = benchmark.measure_vec('bend', 0, [1, 2], steps=20, rounds=2)
-  assert set(result['vec_steps_per_s']) == {1, 2}
-  assert all(v > 0 for v in result['vec_steps_per_s'].values())
-  samples = result['vec_samples']
-  assert len(samples[1]) == len(samples[2]) == 2
-  assert result['vec_steps_per_s'][2] == pytest.approx(np.median(samples[2]))
-  # The scaling pairs the sizes within each round.
-  assert result['vec_scaling'] == pytest.approx(
-      np.median(np.array(samples[2]) / np.array(samples[1])))
+  assert result['vec_steps_per_s'] == {1: 10.0, 2: 20.0}
+  assert result['vec_samples'] == {1: [10.0, 10.0], 2: [20.0, 20.0]}
+  assert result['vec_scaling'] == 2.0
   assert result['vec_scaling_interval'] is None  # 2 rounds: too few
