@@ -359,15 +359,41 @@ def test_same_seed_and_count_give_the_same_episode():
   assert episode(2)[0] != params_a
 
 
+# Paper Table "Std of Gaussian Noise", sigma at 100 %: observations (rad,
+# rad/s, m, m) and the action (rad).
+PAPER_NOISE = {'hand_joint_positions': 0.02, 'hand_joint_velocities': 0.02,
+               'dlo_keypoint_positions': 0.010, 'fingertip_positions': 0.003}
+PAPER_ACTION_NOISE = 0.1
+
+
+def _assert_sigma(samples, sigma, name):
+  """The root mean square of zero-mean Gaussian `samples` is `sigma` within
+  4 of its standard errors, sigma / sqrt(2 n)."""
+  samples = np.concatenate(samples)
+  bound = 4 * sigma / np.sqrt(2 * len(samples))
+  rms = np.sqrt(np.mean(samples ** 2))
+  assert abs(rms - sigma) < bound, (name, rms, sigma, bound, len(samples))
+
+
 def test_noise_reaches_what_the_policy_sees_only():
   env = _load(initial_successes=1000)
   step = env.reset()
-  task, physics = env.task, env.physics
+  task = env.task
   assert task.noise_fraction == 1.0
-  errors = {name: [] for name in rnd.OBSERVATION_NOISE_SIGMA}
-  action = np.full(20, 0.05)
-  hand = physics.bind(task.hand.joints)
-  for _ in range(25):
+  spec = env.action_spec()
+  # Every target at the middle of its range, and its noise measured where
+  # neither the range nor the 0.4 rad change limit can clip it: on the
+  # actuators whose range reaches 4 sigma beyond the target on both sides,
+  # from the 10th step of an episode on (the first steps move the targets
+  # from their initial values to the middle).
+  action = (spec.minimum + spec.maximum) / 2
+  wide = (spec.maximum - spec.minimum) / 2 >= 4 * PAPER_ACTION_NOISE
+  errors = {name: [] for name in PAPER_NOISE}
+  action_errors = []
+  steps_in_episode = 0
+  for _ in range(120):
+    physics = env.physics  # A reset may compile a new one.
+    hand = physics.bind(task.hand.joints)
     state = task.step_state
     truth = {
         'hand_joint_positions': hand.qpos,
@@ -378,21 +404,23 @@ def test_noise_reaches_what_the_policy_sees_only():
     observed = observations.by_name(task, step.observation)
     for name in errors:
       errors[name].append((observed[name] - truth[name]).ravel())
+    if steps_in_episode >= 10:
+      action_errors.append((observed['previous_action'] - action)[wide])
     # Noise-free: the reward and success use the true state.
     np.testing.assert_array_equal(state.keypoints,
                                   task.step_keypoints(physics))
     assert state.distance == pytest.approx(
         np.linalg.norm(state.keypoints[task.config.controlled_keypoint]
                        - task.goal))
-    step = env.step(action)
     if step.last():
-      break
-  for name, sigma in rnd.OBSERVATION_NOISE_SIGMA.items():
-    assert np.std(np.concatenate(errors[name])) == pytest.approx(sigma,
-                                                                 rel=0.25)
+      step, steps_in_episode = env.reset(), 0
+    else:
+      step, steps_in_episode = env.step(action), steps_in_episode + 1
+  for name, sigma in PAPER_NOISE.items():
+    _assert_sigma(errors[name], sigma, name)
   # Action noise: the executed target is the action plus N(0, 0.1^2).
-  executed = observations.by_name(task, step.observation)['previous_action']
-  assert 0.03 < np.std(executed - action) < 0.2
+  assert wide.sum() >= 10
+  _assert_sigma(action_errors, PAPER_ACTION_NOISE, 'action')
 
 
 @pytest.mark.parametrize('task_name', ['grab_right', 'bend'])
@@ -429,7 +457,9 @@ def test_derived_observations_come_from_the_noisy_ones(task_name):
   np.testing.assert_allclose(obs['keypoint_to_goal_vector'], task.goal - x)
   np.testing.assert_allclose(obs['keypoint_to_goal_distance'],
                              [task.goal_distance(x, task.goal)])
-  # The true keypoints are about one sigma (10 mm) from every estimate.
+  # The true keypoints are about one sigma (10 mm) from every estimate
+  # (75 samples: a standard error of 1 / sqrt(150) = 8 %, the bounds about
+  # 4 of it).
   sigma = rnd.OBSERVATION_NOISE_SIGMA['dlo_keypoint_positions']
   for estimate in (keypoints, implied):
     error = np.std(estimate - truth.keypoints)
