@@ -84,13 +84,16 @@ def test_installed_script_runs_help(script, metadata, tmp_path):
 
 @pytest.mark.parametrize('module', sorted(_SCRIPTS.values()))
 def test_checkout_module_has_run(module):
+  # From the checkout, `agents` is the checkout's folder, not the installed
+  # package's copy.
   script = (f'import agents.{module} as m; assert callable(m.run); '
-            f'print(m.__name__)')
+            f'print(m.__file__)')
   result = subprocess.run([sys.executable, '-c', script], cwd=_REPO,
                           capture_output=True, text=True, timeout=_TIMEOUT,
                           check=False)
   assert result.returncode == 0, result.stderr
-  assert result.stdout.strip() == f'agents.{module}'
+  assert os.path.samefile(result.stdout.strip(),
+                          os.path.join(_REPO, 'agents', f'{module}.py'))
 
 
 def test_agents_modules_import_each_other_relatively():

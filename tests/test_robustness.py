@@ -45,12 +45,60 @@ class TestPhysicsDivergence:
     assert step.reward == 0.0
     assert _all_finite(step)
     assert env.task.failure and env.task.failure_reason == 'physics_divergence'
-    assert env.task.divergence_cause
+    # MuJoCo's own check catches both first: the NaN position as it starts
+    # the step, the huge velocity by the acceleration it causes.
+    assert env.task.divergence_cause == {
+        'nan_position': 'MuJoCo warning mjWARN_BADQPOS',
+        'huge_velocity': 'MuJoCo warning mjWARN_BADQACC'}[corrupt]
     first = env.reset()
     assert _all_finite(first) and env.task.failure_reason is None
     for _ in range(20):
       step = env.step(np.zeros(20))
       assert _all_finite(step) and not step.last()
+
+  @pytest.mark.parametrize('speed, diverged', [(2e3, True), (900.0, False)])
+  def test_a_speed_above_1e3_ends_the_episode(self, speed, diverged):
+    # The DLO thrown straight up: nothing in its way, gravity alone acting,
+    # so MuJoCo sees nothing wrong; the divergence rule does at 2 km/s.
+    env = _load('grab_right')
+    env.reset()
+    root = env.physics.bind(mjcf.get_frame_freejoint(env.task.dlo.mjcf_model))
+    root.qvel = [0.0, 0.0, speed, 0.0, 0.0, 0.0]
+    step = env.step(np.zeros(20))
+    assert not env.physics.data.warning.number.any()
+    assert step.last() == diverged
+    if diverged:
+      assert env.task.failure_reason == 'physics_divergence'
+      assert env.task.divergence_cause == 'speed above 1000'
+      assert step.reward == 0.0 and _all_finite(step)
+    assert _all_finite(env.reset())
+
+  def test_a_non_finite_state_mujoco_let_through_ends_the_episode(self):
+    # A NaN written after the step's last substep, where no MuJoCo check
+    # runs before the task's.
+    env = _load('grab_right')
+    env.reset()
+    substeps = env.task.physics_steps_per_control_step
+    joint = env.task.dlo.joints[5]
+    calls = []
+
+    def after_substep(physics, random_state):
+      del random_state
+      calls.append(None)
+      if len(calls) == substeps:
+        physics.bind(joint).qvel = np.nan
+
+    env.task.after_substep = after_substep
+    step = env.step(np.zeros(20))
+    del env.task.after_substep
+    assert len(calls) == substeps
+    assert not env.physics.data.warning.number.any()
+    assert step.last() and step.reward == 0.0
+    assert env.task.failure_reason == 'physics_divergence'
+    assert env.task.divergence_cause == 'non-finite state'
+    first = env.reset()
+    assert _all_finite(first) and env.task.failure_reason is None
+    assert not env.step(np.zeros(20)).last()
 
   def test_other_failures_say_why(self):
     env = _load('grab_right')
@@ -119,7 +167,9 @@ class TestFuzz:
 
 def _soak(task, episodes, max_steps):
   """Steps `episodes` episodes with random, extreme (bounds, flipping every
-  step) and zero actions; returns (episode ends, max RSS growth in KiB)."""
+  step) and zero actions; returns (how each episode ended: 'cut' after
+  `max_steps`, else 'success' or its failure reason; max RSS in KiB after
+  each)."""
   env = suite.load('dexdlo', task, task_kwargs={'initial_successes': 100},
                    environment_kwargs={'random_state': 0})
   spec = env.action_spec()
@@ -139,22 +189,28 @@ def _soak(task, episodes, max_steps):
       assert _all_finite(step), (task, episode, t)
       if step.last():
         break
-    ends.append('last' if step.last() else 'cut')
+    if not step.last():
+      ends.append('cut')
+    else:
+      ends.append('success' if env.task.success else env.task.failure_reason)
     rss.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
   return ends, rss
 
 
 @pytest.mark.parametrize('task', TASKS)
 def test_short_soak(task):
+  # Every observation and reward stays finite (`_soak`), and no episode ends
+  # in a blow-up: MuJoCo resets a diverged state, so finite observations
+  # alone would not show one.
   ends, _ = _soak(task, episodes=3, max_steps=150)
-  assert len(ends) == 3
+  assert 'physics_divergence' not in ends, ends
 
 
 @pytest.mark.long
 @pytest.mark.parametrize('task', TASKS)
 def test_long_soak_every_episode_ends_and_memory_is_flat(task):
   ends, rss = _soak(task, episodes=30, max_steps=100000)
-  assert ends == ['last'] * 30
+  assert 'cut' not in ends and 'physics_divergence' not in ends, ends
   # Every episode changes the model (initial_successes=100 randomizes the
   # DLO; it is updated in place):
   # memory after the first 10 episodes must not keep growing.
