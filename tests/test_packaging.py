@@ -57,16 +57,51 @@ def _warnings(output):
           if re.search(r'warn|deprecat', line, re.IGNORECASE)]
 
 
-def _tracked_files():
+def _tracked_files(env=None):
   """The checkout's files under git, or None outside a git checkout (a
-  test run from the unpacked sdist)."""
+  test run from the unpacked sdist). Any other refusal -- git missing, or
+  git not trusting a checkout that another user owns -- fails, saying so:
+  it is not the absence of a checkout."""
   try:
-    result = subprocess.run(['git', 'ls-files'], cwd=_REPO,
+    result = subprocess.run(['git', 'ls-files'], cwd=_REPO, env=env,
                             capture_output=True, text=True, timeout=60,
-                            check=True)
-  except (OSError, subprocess.CalledProcessError):
+                            check=False)
+  except OSError as error:
+    pytest.fail(f'git cannot run to list the tracked files: {error}')
+  if result.returncode == 0:
+    return result.stdout.split()
+  if 'dubious ownership' in result.stderr:
+    pytest.fail('git refuses to read this checkout, which another user '
+                f'owns; trust it with `git config --global --add '
+                f'safe.directory {_REPO}`. git said: {result.stderr.strip()}')
+  if 'not a git repository' in result.stderr:
     return None
-  return result.stdout.split()
+  pytest.fail(f'git ls-files failed: {result.stderr.strip()}')
+
+
+def _fake_git(tmp_path, status, stderr):
+  """An environment whose `git` exits with `status` after printing
+  `stderr`."""
+  folder = tmp_path / 'bin'
+  folder.mkdir(parents=True)
+  git = folder / 'git'
+  git.write_text(f'#!/bin/sh\necho "{stderr}" >&2\nexit {status}\n')
+  git.chmod(0o755)
+  return dict(os.environ, PATH=f'{folder}{os.pathsep}{os.environ["PATH"]}')
+
+
+def test_git_refusals_are_told_apart(tmp_path):
+  assert 'setup.py' in _tracked_files()
+  outside = _fake_git(tmp_path, 128, 'fatal: not a git repository (or any '
+                      'of the parent directories): .git')
+  assert _tracked_files(outside) is None
+  distrusted = _fake_git(tmp_path / 'a', 128, 'fatal: detected dubious '
+                         f'ownership in repository at {_REPO}')
+  with pytest.raises(pytest.fail.Exception, match='safe.directory'):
+    _tracked_files(distrusted)
+  broken = _fake_git(tmp_path / 'b', 1, 'fatal: index file corrupt')
+  with pytest.raises(pytest.fail.Exception, match='index file corrupt'):
+    _tracked_files(broken)
 
 
 def _asset_files():

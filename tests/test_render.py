@@ -15,18 +15,13 @@ from PIL import Image
 import pytest
 
 from dexdlo_suite import rendering
+# Needs no GL (dm_control loads it at the first render): an error here is a
+# bug, which fails the module rather than skipping its pixel tests.
+from dexdlo_suite import suite
 
 _REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 _BACKEND = os.environ.get('MUJOCO_GL', 'egl')
 _GL_WORKS, _GL_WHY = rendering.probe_backend(_BACKEND)
-try:
-  # dm_control loads the GL library of MUJOCO_GL when first imported, so
-  # without GL even the import can fail.
-  from dexdlo_suite import suite  # pylint: disable=g-import-not-at-top
-  TASK_NAMES = suite.TASK_NAMES
-except Exception as error:  # pylint: disable=broad-except
-  _GL_WORKS, _GL_WHY = False, f'{_GL_WHY} {type(error).__name__}: {error}'
-  TASK_NAMES = ('grab_right',)  # Only to name the skipped tests.
 needs_gl = pytest.mark.skipif(
     not _GL_WORKS,
     reason=f'no OpenGL context with MUJOCO_GL={_BACKEND} ({_GL_WHY}); '
@@ -136,7 +131,7 @@ def test_binary_without_backend_exits_with_message(tmp_path):
 
 
 @needs_gl
-@pytest.mark.parametrize('task', TASK_NAMES)
+@pytest.mark.parametrize('task', suite.TASK_NAMES)
 def test_video_has_the_requested_frames_size_and_fps(task, make_env, tmp_path):
   env = make_env(task)
   path = str(tmp_path / f'{task}.mp4')
@@ -232,7 +227,7 @@ def _in_view(physics, camera, point, size=100, margin=2):
 
 
 @needs_gl
-@pytest.mark.parametrize('task', TASK_NAMES)
+@pytest.mark.parametrize('task', suite.TASK_NAMES)
 def test_cameras_frame_x_goal_hand_and_props(task, make_env):
   env = make_env(task)
   for _ in range(2):
@@ -273,7 +268,7 @@ def _inside(pixels, size=FRAME, margin=1):
 
 
 @needs_gl
-@pytest.mark.parametrize('task', TASK_NAMES)
+@pytest.mark.parametrize('task', suite.TASK_NAMES)
 def test_front_camera_frames_hand_goal_and_x(task):
   """At every randomization level: the palm and fingertip sites span at
   least a third of the width, inside the frame, and G is in view. X is in
@@ -315,7 +310,7 @@ def _segmentation(physics, camera, size=FRAME):
 
 
 @needs_gl
-@pytest.mark.parametrize('task', TASK_NAMES)
+@pytest.mark.parametrize('task', suite.TASK_NAMES)
 def test_front_camera_shows_the_hand_and_a_plain_light_floor(task, make_env):
   """Rendered pixels: the palm and finger geoms are visible across at
   least a third of the width (the goal marker moved away, as it covers the
