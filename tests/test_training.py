@@ -493,14 +493,22 @@ def _shipped():
 
 @pytest.mark.long
 @pytest.mark.parametrize('task', _shipped())
-def test_each_shipped_policy_keeps_half_its_recorded_success(task):
+def test_each_shipped_policy_keeps_half_its_recorded_success(task, tmp_path):
   """A physics change that breaks what a shipped policy learned shows here:
   over 20 deterministic episodes at the evaluation's randomization level it
-  must reach at least half the success rate recorded when it was shipped."""
-  from agents import evaluate  # pylint: disable=g-import-not-at-top
+  must reach at least half the success rate recorded when it was shipped.
+
+  agents.evaluate runs as its binary: its flags (--seed, ...) are also
+  agents.benchmark's, which this process imports (test_benchmark.py), and
+  absl refuses a flag defined twice."""
   from agents import pretrained  # pylint: disable=g-import-not-at-top
   metadata = pretrained.load(task).metadata
-  summary, *_ = evaluate.evaluate_pretrained(
-      pretrained.PREFIX + task, episodes=20, seed=0,
-      initial_successes=metadata['eval_initial_successes'])
+  output = tmp_path / 'eval.json'
+  result = _run('agents.evaluate', f'--policy={pretrained.PREFIX}{task}',
+                '--episodes=20', '--seed=0',
+                f'--initial_successes={metadata["eval_initial_successes"]}',
+                f'--output={output}', timeout=3600)
+  assert result.returncode == 0, result.stderr[-3000:]
+  with open(output) as file:
+    summary, = json.load(file)['results']
   assert summary['success_rate'] >= 0.5 * metadata['success_rate']
