@@ -8,6 +8,8 @@ number that only a constant holds is caught, and the few measured here are
 the ones no other test measures against the literal.
 """
 
+import dataclasses
+
 from dm_control import mjcf
 import mujoco
 import numpy as np
@@ -139,6 +141,18 @@ PINS = {
                        'ours (geometry.py)'),
     'divergence speed': (divergence.MAX_STATE_SPEED, 1e3,
                          'ours (divergence.py)'),
+    # The readings where the paper is open (docs/tasks.md), and the
+    # Menagerie hand's contact class the 'hand' reading copies.
+    'readings': ((geometry.DISABLED_SURFACES, dlo.CAPSULE_LAYOUTS,
+                  dlo.CONTACT_SETTINGS, actions.TARGET_LIMITS),
+                 (('plane', 'vertical'), ('tip_to_tip', 'overlapping'),
+                  ('mujoco_default', 'hand'),
+                  ('previous_target', 'joint_angle')),
+                 'ours (docs/tasks.md "Readings"); the first is the default'),
+    'hand solref': (dlo.HAND_SOLREF, (0.005, 1.0),
+                    'Menagerie right_hand.xml class "plastic"'),
+    'hand solimp': (dlo.HAND_SOLIMP, (0.5, 0.99, 0.0001),
+                    'Menagerie right_hand.xml class "plastic"'),
 }
 
 
@@ -198,3 +212,14 @@ def test_a_dlo_lying_on_the_forearm_crosses_the_curtain():
     root.qvel = 0
     env.step(np.zeros(20))
     assert task.step_state.disabled == disabled, (height, disabled)
+
+
+def test_each_readings_default_is_its_first_choice():
+  """The tasks are built with the readings every committed run and shipped
+  policy was made with: the first of each field's choices."""
+  defaults_of = {field.name: field.default
+                 for field in dataclasses.fields(config.TaskConfig)}
+  assert {name: defaults_of[name] for name in config.CHOICES} == {
+      name: choices[0] for name, choices in config.CHOICES.items()}
+  assert set(config.CHOICES) == {'disabled_surface', 'dlo_capsules',
+                                 'dlo_contact', 'target_limit'}
