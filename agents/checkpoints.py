@@ -4,11 +4,12 @@ One zip per checkpoint, `checkpoints/ckpt_<step>.zip`, that
 `agents.ppo.PPO.load` reads as it is (policy, value function and optimizer
 state; `stable_baselines3.PPO.load` reads it too, for prediction), plus one
 extra entry, `dexdlo_training_state.pkl`, with what SB3 does not save: the
-step counter, the training configuration, RNG states (python, numpy, torch,
-action space, every environment's composer random state) and the tasks'
-curriculum states. A checkpoint is written to `<name>.tmp`, flushed to disk
-and renamed (`os.replace`, atomic on POSIX), so a kill at any moment leaves
-every earlier checkpoint intact.
+step counter, the training configuration (`configs.TrainConfig.to_dict`),
+RNG states (python, numpy, torch, action space, every environment's
+composer random state), the tasks' curriculum states, the observation
+normalization's statistics and what a warm start cloned. A checkpoint is
+written to `<name>.tmp`, flushed to disk and renamed (`os.replace`, atomic
+on POSIX), so a kill at any moment leaves every earlier checkpoint intact.
 """
 
 import glob
@@ -19,22 +20,13 @@ import re
 import zipfile
 
 from . import common
+from . import configs
+from . import ppo
 
 CHECKPOINT_DIR = 'checkpoints'
 TRAINING_STATE_ENTRY = 'dexdlo_training_state.pkl'
 CHECKPOINT_FORMAT = 1
 _CHECKPOINT_RE = re.compile(r'^ckpt_(\d+)\.zip$')
-# The training settings a resumed run must share with its checkpoint.
-RESUME_KEYS = ('task', 'task_kwargs', 'n_envs', 'max_episode_steps',
-               'ppo_kwargs', 'seed', 'warm_start', 'normalize')
-# The value of a setting that a configuration written before it existed
-# lacks: the behaviour it had then.
-_ABSENT = {'normalize': 'none'}
-
-
-def setting(config, key):
-  """`config[key]`, or the value it stands for when the key is absent."""
-  return config.get(key, _ABSENT.get(key))
 
 
 def checkpoint_dir(logdir):
@@ -94,8 +86,9 @@ def save_checkpoint(model, training_state, logdir, step, keep=None):
 
 
 def load_training_state(path):
-  """The training state stored in a checkpoint zip; a UsageError naming
-  `path` if it is not one (not a zip, no state entry, corrupt)."""
+  """The training state stored in a checkpoint zip, its `config` a
+  `configs.TrainConfig`; a UsageError naming `path` if it is not one (not a
+  zip, no state entry, corrupt, settings agents.train does not know)."""
   try:
     with zipfile.ZipFile(path) as archive:
       payload = archive.read(TRAINING_STATE_ENTRY)
@@ -110,19 +103,25 @@ def load_training_state(path):
     found = state.get('format') if isinstance(state, dict) else None
     raise common.UsageError(f'{path!r} has checkpoint format {found}; this '
                             f'code reads {CHECKPOINT_FORMAT}.')
-  return state
+  if 'config' not in state:
+    return state
+  try:
+    config = configs.from_dict(state['config'], source=repr(path))
+  except ValueError as error:
+    raise common.UsageError(str(error)) from None
+  return dict(state, config=config)
 
 
 def finished_step(config):
-  """The step of the newest checkpoint in `config['logdir']` (a training
-  configuration, as agents.train builds it) when that run has the same
-  `RESUME_KEYS` settings and is at or past `config['total_steps']`, so
-  that resuming it would train nothing; else None."""
-  checkpoints = list_checkpoints(config['logdir'])
-  if not checkpoints or checkpoints[-1][0] < config['total_steps']:
+  """The step of the newest checkpoint in the logdir of `config` (a
+  `configs.TrainConfig`) when that run has the same settings
+  (`configs.differences`) and is at or past its total_steps, so that
+  resuming it would train nothing; else None."""
+  checkpoints = list_checkpoints(config.logdir)
+  if not checkpoints or checkpoints[-1][0] < config.total_steps:
     return None
   saved = load_training_state(checkpoints[-1][1])['config']
-  if any(setting(saved, key) != setting(config, key) for key in RESUME_KEYS):
+  if configs.differences(saved, config):
     return None
   return checkpoints[-1][0]
 
@@ -131,7 +130,6 @@ def load_ppo(path, **kwargs):
   """`agents.ppo.PPO.load(path, **kwargs)`; a UsageError naming `path` if
   the file is not a PPO model that SB3 can read (its errors for a corrupt
   file range from ValueError and KeyError to torch's RuntimeError)."""
-  from . import ppo  # pylint: disable=g-import-not-at-top
   try:
     return ppo.PPO.load(path, **kwargs)
   except OSError:

@@ -1,19 +1,26 @@
-"""What the binaries in agents/ share beyond checkpoints, metrics, episodes
+"""What the libraries in agents/ share beyond checkpoints, metrics, episodes
 and environments (agents.checkpoints, agents.metrics, agents.episodes,
-agents.vec_envs): the error a binary reports as one line, task keyword
-arguments parsed from JSON and checked against the task, the output
-directories the binaries write to, and where the shipped assets are.
+agents.vec_envs): the error a binary reports as one line, a progress line
+printed at once, task keyword arguments parsed from JSON and checked
+against the task, the output directories the binaries write to, and where
+the shipped assets are.
 """
 
 import json
 import os
 
+import dexdlo_suite
 from dexdlo_suite import suite
 
 
 class UsageError(Exception):
   """A bad flag value, path or checkpoint; the binaries print it as one line
-  and exit non-zero (`agents.run_main`)."""
+  and exit non-zero (`binaries.run_main`)."""
+
+
+def print_line(line):
+  """Prints `line` at once (a binary's progress, also when piped)."""
+  print(line, flush=True)
 
 
 # --- Task keyword arguments. ---
@@ -88,7 +95,6 @@ def asset_path(name):
   package_data), else in a checkout's. The installed copy is looked for
   first: installed, this module's parent folder is site-packages, whose
   `assets/` would be another project's."""
-  import dexdlo_suite  # pylint: disable=g-import-not-at-top
   installed = os.path.join(os.path.dirname(dexdlo_suite.__file__), 'assets')
   if os.path.isdir(installed):
     return os.path.join(installed, name)

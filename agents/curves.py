@@ -11,6 +11,12 @@ aligned on the steps that all of them logged.
 import os
 import warnings
 
+from matplotlib import figure as figure_lib
+import numpy as np
+
+from . import common
+from . import metrics
+
 SUCCESS_COLOR = 'tab:blue'  # paper: blue is the success rate.
 REWARD_COLOR = 'tab:red'  # paper: red is the mean reward per episode.
 
@@ -19,11 +25,6 @@ def aligned(logdirs, column, every_step=False):
   """(steps, values[run, step]) on the steps every run logged, or with
   `every_step` on the steps any run logged (NaN where a run has none: a
   run that stopped early leaves the others' later steps in place)."""
-  # pylint: disable=g-import-not-at-top
-  import numpy as np
-  from . import common
-  from . import metrics
-  # pylint: enable=g-import-not-at-top
   runs = []
   for logdir in logdirs:
     path = os.path.join(logdir, metrics.METRICS_CSV)
@@ -41,7 +42,6 @@ def aligned(logdirs, column, every_step=False):
 def draw_mean_std(axis, steps, values, color, label):
   """The mean over runs (`values[run, step]`) as a line with dots, shaded
   +- one standard deviation; steps where no run has a value stay gaps."""
-  import numpy as np  # pylint: disable=g-import-not-at-top
   with warnings.catch_warnings():
     # All-NaN steps (no episode ended, evaluation off) stay NaN: a gap.
     warnings.simplefilter('ignore', RuntimeWarning)
@@ -54,11 +54,8 @@ def draw_mean_std(axis, steps, values, color, label):
 
 def plot_runs(logdirs, output, title=None):
   """Writes the figure for `logdirs` to `output` (PNG) and returns it."""
-  import matplotlib  # pylint: disable=g-import-not-at-top
-  matplotlib.use('Agg')
-  from matplotlib import pyplot as plt  # pylint: disable=g-import-not-at-top
-
-  figure, success_axis = plt.subplots(figsize=(6, 4))
+  figure = figure_lib.Figure(figsize=(6, 4))
+  success_axis = figure.subplots()
   reward_axis = success_axis.twinx()
   for axis, column, color, label in (
       (success_axis, 'eval_success_rate', SUCCESS_COLOR, 'success rate'),
@@ -75,5 +72,15 @@ def plot_runs(logdirs, output, title=None):
   figure.tight_layout()
   os.makedirs(os.path.dirname(os.path.abspath(output)), exist_ok=True)
   figure.savefig(output, dpi=120)
-  plt.close(figure)
   return output
+
+
+def plot(logdirs, output=None, title=None):
+  """agents.plot: the figure of `logdirs` in `output` (default: the first
+  one's curves.png), checked writable before anything is read. Returns
+  the path written."""
+  if output:
+    common.make_output_dir(os.path.dirname(os.path.abspath(output)),
+                           '--output')
+  return plot_runs(logdirs, output or os.path.join(logdirs[0],
+                                                   metrics.CURVES_PNG), title)

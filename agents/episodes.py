@@ -12,11 +12,15 @@ import collections
 import typing
 
 import numpy as np
+import torch
 
 from dexdlo_suite import gym_env
 from dexdlo_suite.tasks import base as tasks_base
 
 from . import checkpoints
+from . import normalization
+from . import policies
+from . import ppo
 from . import vec_envs
 
 CONTROL_TIMESTEP = tasks_base.CONTROL_TIMESTEP  # s per control step.
@@ -121,26 +125,20 @@ def policy_from_checkpoint(path, dm_env):
 def checkpoint_predict(model, state):
   """A checkpoint's deterministic policy: its observation normalization
   (`agents.normalization`), then the actor's mean action."""
-  from . import normalization  # pylint: disable=g-import-not-at-top
   normalize = normalization.normalizer(state.get('normalization'))
   return lambda o: model.predict(normalize(o), deterministic=True)[0]
 
 
-def _evaluation_task_kwargs(config, initial_successes):
-  """The training kwargs, with `initial_successes` when one is asked for."""
-  kwargs = dict(config['task_kwargs'])
-  if initial_successes is None:
-    return kwargs, None
-  return dict(kwargs, initial_successes=initial_successes), initial_successes
-
-
 class Policy(typing.NamedTuple):
   """A policy to run (`load_policy`): `predict` maps a stacked observation
-  to a normalized action; `config` is its training configuration (task,
-  task_kwargs, max_episode_steps); `curriculum_state` the level its run
-  reached; `source` the checkpoint path or `pretrained:<task>`."""
+  to a normalized action; `task`, `task_kwargs` and `max_episode_steps`
+  are those it was trained with; `curriculum_state` the level its run
+  reached; `source` the checkpoint path or `pretrained:<task>`; `step` its
+  training step."""
   predict: typing.Callable
-  config: dict
+  task: str
+  task_kwargs: dict
+  max_episode_steps: typing.Optional[int]
   curriculum_state: typing.Any
   source: str
   step: int
@@ -150,46 +148,43 @@ def load_checkpoint_policy(path, torch_threads=None):
   """A checkpoint zip's deterministic policy (its mean action), run with
   `torch_threads` CPU threads (None or 0: one per core, the fastest for one
   process alone; 1 when several share the cores)."""
-  # pylint: disable=g-import-not-at-top
-  from . import ppo
-  import torch
-  # pylint: enable=g-import-not-at-top
   torch.set_num_threads(ppo.rollout_threads(torch_threads, n_envs=1))
   state = checkpoints.load_training_state(path)
   model = checkpoints.load_ppo(path, device='cpu')
-  return Policy(checkpoint_predict(model, state), state['config'],
+  config = state['config']
+  return Policy(checkpoint_predict(model, state), config.task,
+                config.task_kwargs, config.max_episode_steps,
                 state['rng']['curricula'][0], path, state['step'])
 
 
 def load_pretrained_policy(name):
-  """A shipped policy, `pretrained:<task>` (agents.pretrained)."""
-  from . import pretrained  # pylint: disable=g-import-not-at-top
-  policy = pretrained.load(name)
-  config = policy.metadata
-  return Policy(policy, config, config['curriculum_state'],
-                pretrained.PREFIX + policy.task, config['step'])
+  """A shipped policy, `pretrained:<task>` (agents.policies)."""
+  policy = policies.load(name)
+  metadata = policy.metadata
+  return Policy(policy, policy.task, metadata['task_kwargs'],
+                metadata['max_episode_steps'], metadata['curriculum_state'],
+                policies.PREFIX + policy.task, metadata['step'])
 
 
 def load_policy(name):
   """`pretrained:<task>`, a checkpoint zip or a training log directory (its
   newest checkpoint), as `Policy`."""
-  from . import pretrained  # pylint: disable=g-import-not-at-top
-  if name.startswith(pretrained.PREFIX):
+  if name.startswith(policies.PREFIX):
     return load_pretrained_policy(name)
   return load_checkpoint_policy(checkpoints.resolve_checkpoint(name))
 
 
-def policy_env(config, curriculum_state, initial_successes=None,
-               max_episode_steps=None):
-  """The environment a policy of the training `config` is evaluated on:
-  its task with its training kwargs, at `initial_successes` when given,
-  else at `curriculum_state`; its episode limit unless `max_episode_steps`
-  overrides it. Returns (env, task_kwargs, initial_successes used,
-  episode limit)."""
-  task_kwargs, used_successes = _evaluation_task_kwargs(config,
-                                                        initial_successes)
-  limit = max_episode_steps or config['max_episode_steps']
-  env = vec_envs.make_env(config['task'], task_kwargs, limit)
-  if used_successes is None:
-    env.set_curriculum_state(curriculum_state)
-  return env, task_kwargs, used_successes, limit
+def policy_env(policy, initial_successes=None, max_episode_steps=None):
+  """The environment `policy` (a `Policy`) is evaluated on: its task with
+  its training kwargs, at `initial_successes` when given, else at the
+  curriculum level its run reached; its episode limit unless
+  `max_episode_steps` overrides it. Returns (env, task_kwargs,
+  initial_successes used, episode limit)."""
+  task_kwargs = dict(policy.task_kwargs)
+  if initial_successes is not None:
+    task_kwargs['initial_successes'] = initial_successes
+  limit = max_episode_steps or policy.max_episode_steps
+  env = vec_envs.make_env(policy.task, task_kwargs, limit)
+  if initial_successes is None:
+    env.set_curriculum_state(policy.curriculum_state)
+  return env, task_kwargs, initial_successes, limit

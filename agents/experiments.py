@@ -1,13 +1,15 @@
 """The experiments of the paper's Sec. IV, each a named grid of training runs.
 
-The library part of `agents.sweep` (no flags and no Ray here, so that any
-binary, Ray's workers and the tests can import it):
+The library part of `agents.sweep` (no Ray here, so that any binary, Ray's
+workers and the tests can import it; agents/ray_sweep.py runs a sweep):
 
 - `EXPERIMENTS`: each experiment defined once, with the paper's figure it
-  reproduces: tasks x conditions (a condition is a set of task kwargs: the
-  ablations) x seeds.
-- `Trial` and `train_config`: one trial is one agents.train run, with the
-  configuration agents.train builds from its flags.
+  reproduces: tasks x conditions x seeds. A condition is a set of task
+  kwargs (the ablations, the readings) and of training settings, any field
+  of `configs.TrainConfig` but those a trial sets itself (`TRIAL_FIELDS`).
+- `Trial` and `train_config`: one trial is one agents.train run, whose
+  `configs.TrainConfig` is the sweep's `Settings` (agents.sweep's flags of
+  the training settings, `SWEEP_SETTINGS`) with its condition's on top.
 - `write_summary` and `plot_experiment`: `summary.csv` and the experiment's
   figure from the trials' folders.
 
@@ -30,9 +32,15 @@ import types
 import typing
 import warnings
 
+import matplotlib
+from matplotlib import figure as figure_lib
+
 from dexdlo_suite import suite
 
-from . import defaults
+from . import common
+from . import configs
+from . import curves
+from . import metrics
 
 SWEEP_JSON = 'sweep.json'
 SUMMARY_CSV = 'summary.csv'
@@ -43,18 +51,40 @@ RAY_DIR = 'ray'  # Ray Tune's storage_path: experiment state, trial results.
 
 
 _NO_SETTINGS = types.MappingProxyType({})
+# What a trial sets itself, which no condition may: its task and seed (the
+# grid's), its task kwargs (its condition's own), its folder and `resume`
+# (a re-run of the sweep continues it).
+TRIAL_FIELDS = ('task', 'task_kwargs', 'seed', 'logdir', 'resume')
+# How a trial executes unless its condition says otherwise: on the CPU,
+# without agents.train's bar (its output is its train.log), with as many
+# torch threads as Ray gives it CPUs (`Settings.cpus_per_trial`).
+_TRIAL_EXECUTION = ('device', 'progress_bar', 'torch_threads',
+                    'update_threads')
+# agents.sweep's flags of the training settings, for every trial: every
+# other field of `configs.TrainConfig`, by its name.
+SWEEP_SETTINGS = tuple(name for name in configs.names()
+                       if name not in TRIAL_FIELDS + _TRIAL_EXECUTION)
 
 
 @dataclasses.dataclass(frozen=True)
 class Condition:
   """One arm of an experiment: `task_kwargs` on top of the task's own, and
-  `train_settings`, agents.train's settings that differ from the paper's
-  (by their config names: `normalize`)."""
+  `train_settings`, fields of `configs.TrainConfig` (any but
+  `TRIAL_FIELDS`) -> the value its trials train with, e.g.
+  `normalize='observation_and_reward'`."""
   name: str  # --conditions and the trial folder.
   label: str  # the figure's legend.
   task_kwargs: types.MappingProxyType = dataclasses.field(compare=False)
   train_settings: types.MappingProxyType = dataclasses.field(
       default_factory=lambda: _NO_SETTINGS, compare=False)
+
+  def __post_init__(self):
+    settable = [n for n in configs.names() if n not in TRIAL_FIELDS]
+    wrong = [n for n in self.train_settings if n not in settable]
+    if wrong:
+      raise ValueError(f'Condition {self.name!r}: {", ".join(wrong)} cannot '
+                       f'be set by a condition; its training settings are '
+                       f'{", ".join(settable)}.')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -187,16 +217,12 @@ EXPERIMENTS = _registry(
 )
 
 
-def _usage_error(message):
-  from . import common  # pylint: disable=g-import-not-at-top
-  return common.UsageError(message)
-
-
 def get(name):
   """The experiment `name`, or a UsageError listing the valid ones."""
   if name not in EXPERIMENTS:
-    raise _usage_error(f'--experiment={name!r} is not an experiment; valid: '
-                       f'{", ".join(EXPERIMENTS)}.')
+    raise common.UsageError(
+        f'--experiment={name!r} is not an experiment; valid: '
+        f'{", ".join(EXPERIMENTS)}.')
   return EXPERIMENTS[name]
 
 
@@ -209,7 +235,7 @@ def narrow(experiment, tasks=None, conditions=None):
       return tuple(valid)
     unknown = [n for n in names if n not in valid]
     if unknown:
-      raise _usage_error(
+      raise common.UsageError(
           f'--{flag}: {", ".join(map(repr, unknown))} not in experiment '
           f'{experiment.name!r}; valid: {", ".join(valid)}.')
     return tuple(n for n in valid if n in names)
@@ -219,29 +245,22 @@ def narrow(experiment, tasks=None, conditions=None):
   return tasks, tuple(experiment.condition(n) for n in names)
 
 
-# agents.train's (and agents.sweep's) flag of each PPO keyword argument.
-_PPO_FLAGS = {'n_steps': 'ppo_n_steps', 'batch_size': 'ppo_batch_size',
-              'n_epochs': 'ppo_n_epochs'}
-
-
 @dataclasses.dataclass(frozen=True)
 class Settings:
-  """What every trial of a sweep trains with (agents.train's flags of the
-  same names; None: agents.train's default)."""
-  total_steps: int = defaults.TOTAL_STEPS
-  eval_every: int = defaults.EVAL_EVERY
-  eval_episodes: int = defaults.EVAL_EPISODES
-  checkpoint_every: int = defaults.CHECKPOINT_EVERY
-  max_episode_steps: typing.Optional[int] = None
-  ppo_kwargs: dict = dataclasses.field(default_factory=dict)
-  cpus_per_trial: int = 1  # Ray's CPUs, and the trial's torch threads.
+  """What every trial of a sweep trains with: `train`, agents.sweep's flags
+  of the training settings (`SWEEP_SETTINGS` -> value; one left out keeps
+  its `configs.TrainConfig` default), and `cpus_per_trial`, the CPUs Ray
+  gives a trial, which are its torch threads."""
+  train: typing.Mapping[str, typing.Any] = dataclasses.field(
+      default_factory=dict)
+  cpus_per_trial: int = 1
 
   def flags(self):
     """agents.sweep's flags that give these settings: name -> value."""
-    values = dataclasses.asdict(self)
-    ppo_kwargs = values.pop('ppo_kwargs')
-    values.update({_PPO_FLAGS[key]: ppo_kwargs.get(key) for key in _PPO_FLAGS})
-    return values
+    values = configs.defaults()
+    values.update(self.train)
+    return dict({name: values[name] for name in SWEEP_SETTINGS},
+                cpus_per_trial=self.cpus_per_trial)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -266,48 +285,24 @@ def grid(tasks, conditions, seeds):
 
 
 def train_config(trial, root, settings):
-  """The agents.train configuration of `trial` (what its
-  `_config_from_flags` builds from `train_command`'s flags): one
-  environment, as the paper; `--resume`, so that a re-run continues the
-  trial's folder; torch threads = the CPUs Ray gives the trial."""
-  return dict(
-      task=trial.task, task_kwargs=json.loads(json.dumps(
-          dict(trial.condition.task_kwargs))),
-      total_steps=settings.total_steps, seed=trial.seed, n_envs=1,
-      logdir=trial.logdir(root), eval_every=settings.eval_every,
-      eval_episodes=settings.eval_episodes,
-      checkpoint_every=settings.checkpoint_every, keep_checkpoints=2,
-      resume=True, max_episode_steps=settings.max_episode_steps,
-      ppo_kwargs=dict(settings.ppo_kwargs),
-      normalize=trial.condition.train_settings.get('normalize', 'none'),
-      device='cpu', progress_bar=False,
-      torch_threads=settings.cpus_per_trial,
-      update_threads=settings.cpus_per_trial, pin_workers=True, plot=True)
+  """The `configs.TrainConfig` of `trial`: the sweep's `settings`, executed
+  as `_TRIAL_EXECUTION` says, with its condition's training settings on
+  top, in the trial's folder under `root`; `resume`, so that a re-run
+  continues that folder."""
+  cpus = settings.cpus_per_trial
+  return configs.TrainConfig(**{
+      **settings.train,
+      **dict(device='cpu', progress_bar=False, torch_threads=cpus,
+             update_threads=cpus),
+      **trial.condition.train_settings,
+      **dict(task=trial.task, task_kwargs=dict(trial.condition.task_kwargs),
+             seed=trial.seed, logdir=trial.logdir(root), resume=True)})
 
 
 def train_command(config):
   """The agents.train command line that trains `config` alone (the trial
   of a sweep, outside it)."""
-  command = ['python', '-m', 'agents.train', f'--task={config["task"]}',
-             f'--seed={config["seed"]}',
-             f'--total_steps={config["total_steps"]}',
-             f'--logdir={config["logdir"]}',
-             f'--eval_every={config["eval_every"]}',
-             f'--eval_episodes={config["eval_episodes"]}',
-             f'--checkpoint_every={config["checkpoint_every"]}',
-             f'--torch_threads={config["torch_threads"]}',
-             f'--update_threads={config["update_threads"]}',
-             f'--device={config["device"]}', '--resume',
-             '--noprogress_bar']
-  if config['task_kwargs']:
-    command.append(f'--task_kwargs={json.dumps(config["task_kwargs"])}')
-  if config['max_episode_steps'] is not None:
-    command.append(f'--max_episode_steps={config["max_episode_steps"]}')
-  for key, value in sorted(config['ppo_kwargs'].items()):
-    command.append(f'--{_PPO_FLAGS[key]}={value}')
-  if config['normalize'] != 'none':
-    command.append(f'--normalize={config["normalize"]}')
-  return command
+  return ['python', '-m', 'agents.train', *configs.flag_arguments(config)]
 
 
 def sweep_record(experiment, tasks, conditions, seeds, settings):
@@ -320,28 +315,33 @@ def sweep_record(experiment, tasks, conditions, seeds, settings):
 
 
 def check_same_sweep(logdir, record):
-  """Writes `sweep.json` in a new sweep folder; in one that has it, raises
-  a UsageError naming what differs unless `record` is the same."""
+  """Writes `sweep.json` in a new sweep folder and returns False; in one
+  that has it, returns True, or raises a UsageError naming what differs
+  unless `record` is the same (a setting the file lacks counts as its
+  default)."""
   path = os.path.join(logdir, SWEEP_JSON)
   if not os.path.exists(path):
     with open(path, 'w') as file:
       json.dump(record, file, indent=2)
-    return
+    return False
   with open(path) as file:
-    saved = json.load(file)
+    saved = dict(Settings().flags(), **json.load(file))
   different = [f'--{key}: {saved.get(key)!r} there, {value!r} now'
                for key, value in record.items() if saved.get(key) != value]
   if different:
-    raise _usage_error(
+    raise common.UsageError(
         f'--logdir={logdir!r} holds another sweep ({"; ".join(different)}). '
         'Re-run its command to resume it, or choose another --logdir.')
+  return True
 
 
 def write_trial_record(trial, config, sweep_command):
-  with open(os.path.join(config['logdir'], TRIAL_JSON), 'w') as file:
+  """The trial's `trial.json`: what it is, the sweep's command and the
+  agents.train command that trains its `config` alone."""
+  with open(os.path.join(config.logdir, TRIAL_JSON), 'w') as file:
     json.dump(dict(name=trial.name, task=trial.task,
                    condition=trial.condition.name, seed=trial.seed,
-                   task_kwargs=config['task_kwargs'],
+                   task_kwargs=config.task_kwargs,
                    sweep_command=list(sweep_command),
                    train_command=train_command(config)), file, indent=2)
 
@@ -351,7 +351,6 @@ def write_trial_record(trial, config, sweep_command):
 
 def trial_metrics(logdir):
   """The rows of a trial's metrics.csv ([] before its first)."""
-  from . import metrics  # pylint: disable=g-import-not-at-top
   path = os.path.join(logdir, metrics.METRICS_CSV)
   return metrics.read_metrics(path) if os.path.exists(path) else []
 
@@ -445,15 +444,49 @@ def _training_indicators(rows):
                                         'train_episodes'))
 
 
-def write_summary(trials, root, total_steps, errors):
-  """Writes `<root>/summary.csv`, one row per trial; `errors`: trial name
-  -> its error for the failed ones. Returns (path, rows)."""
-  rows = [summary_row(t, root, total_steps, errors.get(t.name))
-          for t in trials]
-  from . import metrics  # pylint: disable=g-import-not-at-top
+def write_summary(trials, root, settings, errors):
+  """Writes `<root>/summary.csv`, one row per trial of a sweep with
+  `settings`; `errors`: trial name -> its error for the failed ones.
+  Returns (path, rows)."""
+  rows = [summary_row(t, root, train_config(t, root, settings).total_steps,
+                      errors.get(t.name)) for t in trials]
   path = os.path.join(root, SUMMARY_CSV)
   metrics.write_csv(path, SUMMARY_COLUMNS, rows)
   return path, rows
+
+
+def summary_table(rows):
+  """The summary's rows as the table agents.sweep prints."""
+  header = ('trial', 'status', 'steps', 'final success', 'best success',
+            'wall time')
+  number = lambda v: 'n/a' if v != v else f'{v:.2f}'
+  lines = [header]
+  for row in rows:
+    lines.append((f'{row["task"]}/{row["condition"]}/seed_{row["seed"]}',
+                  row['status'], str(row['steps']),
+                  number(row['final_eval_success_rate']),
+                  number(row['best_eval_success_rate']),
+                  f'{row["wall_seconds"] / 60:.1f} min'))
+  widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
+  text = ['  '.join(c.ljust(w) for c, w in zip(line, widths))
+          for line in lines]
+  text.insert(1, '  '.join('-' * w for w in widths))
+  return '\n'.join(text)
+
+
+def incomplete_message(rows):
+  """Why a sweep whose summary has `rows` ends with a non-zero status (its
+  failed or unfinished trials, and how to go on), or None."""
+  failed = [r for r in rows if r['status'] == 'failed']
+  unfinished = [r for r in rows if r['status'] == 'unfinished']
+  if failed:
+    return (f'Error: {len(failed)} of {len(rows)} trials failed (their '
+            'errors are in summary.csv, their tracebacks in their folders\' '
+            f'{ERROR_TXT}); run the same command again to retry them.')
+  if unfinished:
+    return (f'{len(unfinished)} of {len(rows)} trials are unfinished; run '
+            'the same command again to resume them.')
+  return None
 
 
 # --- The figure. ---
@@ -477,10 +510,6 @@ def plot_experiment(experiment, trials, root, output):
     legend.
 
   Trials without metrics yet are left out. Returns `output`."""
-  import matplotlib  # pylint: disable=g-import-not-at-top
-  matplotlib.use('Agg')
-  from matplotlib import pyplot as plt  # pylint: disable=g-import-not-at-top
-  from . import curves  # pylint: disable=g-import-not-at-top
 
   def logdirs(task, condition):
     return [t.logdir(root) for t in trials
@@ -493,9 +522,8 @@ def plot_experiment(experiment, trials, root, output):
   if len(conditions) == 1:
     columns = min(len(tasks), _PANELS_PER_ROW)
     rows = math.ceil(len(tasks) / columns)
-    figure, axes = plt.subplots(rows, columns, figsize=(5 * columns,
-                                                        3.6 * rows),
-                                squeeze=False)
+    figure = figure_lib.Figure(figsize=(5 * columns, 3.6 * rows))
+    axes = figure.subplots(rows, columns, squeeze=False)
     for axis in axes.flat[len(tasks):]:
       axis.set_visible(False)
     for axis, task in zip(axes.flat, tasks):
@@ -515,9 +543,9 @@ def plot_experiment(experiment, trials, root, output):
       axis.set_xlabel('environment steps')
       axis.set_title(f'({next(letters)}) {task} ({_seeds(len(runs))})')
   else:
-    figure, axes = plt.subplots(len(tasks), 2, figsize=(11, 3.8 * len(tasks)),
-                                squeeze=False)
-    colors = plt.get_cmap('tab10').colors
+    figure = figure_lib.Figure(figsize=(11, 3.8 * len(tasks)))
+    axes = figure.subplots(len(tasks), 2, squeeze=False)
+    colors = matplotlib.colormaps['tab10'].colors
     for row, task in zip(axes, tasks):
       for axis, column, label in (
           (row[0], 'eval_success_rate', 'success rate'),
@@ -543,5 +571,4 @@ def plot_experiment(experiment, trials, root, output):
                   fontsize='small')
   figure.tight_layout()
   figure.savefig(output, dpi=120)
-  plt.close(figure)
   return output

@@ -16,20 +16,16 @@ gaits this search found with its defaults, and the pull gait that
 `make pull-gait` finds weight by weight (`--task_kwargs`, `--start`).
 """
 
-import json
-import os
+# First: prepares MuJoCo's GL backend before the imports below load MuJoCo.
+from . import binaries
 
-from absl import app
 from absl import flags
-import numpy as np
 
-from dexdlo_suite import suite
-
-from . import common
 from . import gaits
 
-_TASK = flags.DEFINE_enum('task', None, suite.TASK_NAMES,
-                          'Task to search a gait for.')
+# The task and its kwargs, as agents.train's: the search and the evaluation
+# run with them alike, e.g. --task_kwargs='{"weight_mass": 0.15}' (pull).
+_TASK = binaries.define_train_flags(names=('task', 'task_kwargs'))
 _ITERATIONS = flags.DEFINE_integer('iterations', 15, 'Cross-entropy '
                                    'iterations.', lower_bound=1)
 _POPULATION = flags.DEFINE_integer('population', 24, 'Gaits tried per '
@@ -39,80 +35,38 @@ _ELITE = flags.DEFINE_integer('elite', 5, 'Best gaits of an iteration that '
 _EPISODE_STEPS = flags.DEFINE_integer(
     'episode_steps', 500, 'Control steps each gait is played for during '
     'the search (the episode may end sooner).', lower_bound=1)
-_SEED = flags.DEFINE_integer('seed', 0, 'Seed of the search.')
+_SEED = binaries.define_seed('the search')
 _EVALUATE_EPISODES = flags.DEFINE_integer(
     'evaluate_episodes', 10, 'Full-length episodes at full randomization '
     'that the best gait is played on.', lower_bound=0)
-_TASK_KWARGS = flags.DEFINE_string(
-    'task_kwargs', '{}', 'Task keyword arguments as a JSON object, used for '
-    'the search and the evaluation alike, e.g. \'{"weight_mass": 0.15}\' '
-    '(pull).')
-_START = flags.DEFINE_string(
-    'start', None, 'Start the search around this task\'s gait in '
-    '--start_gaits, e.g. grab_right, instead of at N(0, 1).')
-_START_GAITS = flags.DEFINE_string(
-    'start_gaits', None, 'Gaits JSON file that --start is read from '
-    '(default: the shipped assets/gaits.json).')
+_START = flags.DEFINE_string('start', None, 'Start the search around this '
+                             'task\'s gait in --start_gaits, e.g. grab_right, '
+                             'instead of at N(0, 1).')
+_START_GAITS = flags.DEFINE_string('start_gaits', None, 'Gaits JSON file '
+                                   'that --start is read from (default: the '
+                                   'shipped assets/gaits.json).')
 _START_STD = flags.DEFINE_float(
     'start_std', 0.3, 'With --start: the search distribution\'s first '
     'std, in the search\'s parameters.', lower_bound=0.0)
-_OUTPUT = flags.DEFINE_string('output', None, 'JSON file to write the best '
-                              'gait to, under the task\'s name (merged into '
-                              'the file if it exists).')
+_OUTPUT = binaries.define_output(
+    None, 'JSON file to write the best gait to, under the task\'s name '
+    '(merged into the file if it exists).')
+
 
 def main(argv):
-  """Errors end in one line, `Error: ...` (agents.run_main)."""
-  if len(argv) > 1:
-    raise app.UsageError(f'Unexpected arguments {argv[1:]}.')
-  if _ELITE.value > _POPULATION.value:
-    raise app.UsageError(f'--elite ({_ELITE.value}) must be at most '
-                         f'--population ({_POPULATION.value}).')
-  task_kwargs = common.parse_task_kwargs(_TASK_KWARGS.value)
-  for key in ('randomize', 'initial_successes'):
-    if key in task_kwargs:
-      raise common.UsageError(
-          f'--task_kwargs may not set {key!r}: the search runs without '
-          'randomization and the evaluation at 1000 initial successes.')
-  common.check_task(_TASK.value, task_kwargs)
-  env = suite.load('dexdlo', _TASK.value,
-                   task_kwargs=dict(task_kwargs, randomize=False),
-                   environment_kwargs={'random_state': _SEED.value})
-  start = None
-  if _START.value:
-    try:
-      start = gaits.check_gait(_START.value, _START_GAITS.value)
-    except ValueError as error:
-      raise common.UsageError(f'--start: {error}') from None
-  gait, result = gaits.search(env, np.random.default_rng(_SEED.value),
-                              _ITERATIONS.value, _POPULATION.value,
-                              _ELITE.value, _EPISODE_STEPS.value,
-                              start=start, start_std=_START_STD.value)
-  print(f'best gait, {_EPISODE_STEPS.value} steps without randomization: '
-        f'{result}')
-  print(f'full episode: {gaits.play(env, gait)}')
-  if _EVALUATE_EPISODES.value:
-    randomized = suite.load(
-        'dexdlo', _TASK.value,
-        task_kwargs=dict(task_kwargs, initial_successes=1000),
-        environment_kwargs={'random_state': _SEED.value})
-    results = [gaits.play(randomized, gait)
-               for _ in range(_EVALUATE_EPISODES.value)]
-    successes = sum(r['success'] for r in results)
-    print(f'full randomization: {successes} of {len(results)} episodes '
-          f'succeed; {results}')
-  if _OUTPUT.value:
-    found = gaits.load(_OUTPUT.value) if os.path.exists(_OUTPUT.value) else {}
-    found[_TASK.value] = gait
-    with open(_OUTPUT.value, 'w') as f:
-      json.dump(found, f, indent=1)
-    print(f'Wrote {_OUTPUT.value}')
+  """Errors end in one line, `Error: ...` (binaries.run_main)."""
+  del argv  # run_main refuses arguments that are not flags.
+  gaits.find(
+      _TASK['task'].value, _TASK['task_kwargs'].value, _SEED.value,
+      _ITERATIONS.value, _POPULATION.value, _ELITE.value,
+      _EPISODE_STEPS.value, _EVALUATE_EPISODES.value, start=_START.value,
+      start_gaits=_START_GAITS.value, start_std=_START_STD.value,
+      output=_OUTPUT.value)
 
 
 def run():
   """`python -m agents.gait_search`."""
-  from . import run_main  # pylint: disable=g-import-not-at-top
-  flags.mark_flag_as_required('task')
-  run_main(main)
+  binaries.run_main(main)
 
 
 if __name__ == '__main__':

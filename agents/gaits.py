@@ -1,5 +1,6 @@
 """Open-loop periodic hand gaits: what one is, how to play one, and the
-cross-entropy search that finds one (`agents.gait_search` is its binary).
+cross-entropy search that finds one (`find`: the library part of
+`agents.gait_search`).
 
 A gait drives every actuator with a sinusoid of one shared frequency: the
 target, in the actuator's range normalised to [-1, 1], is
@@ -13,9 +14,11 @@ with its defaults and the pull gait of `make pull-gait` (`load`);
 """
 
 import json
+import os
 
 import numpy as np
 
+from dexdlo_suite import suite
 from dexdlo_suite.hands import shadow_hand_constants as hand_consts
 
 from . import common
@@ -135,3 +138,52 @@ def search(env, random_state, iterations, population, elite, episode_steps,
         f'{best[1]}')
   return best
 
+
+
+def find(task, task_kwargs, seed, iterations, population, elite,
+         episode_steps, evaluate_episodes, start=None, start_gaits=None,
+         start_std=0.3, output=None, log=print):
+  """agents.gait_search: `search`es a gait for `task` with `task_kwargs`
+  and without randomization, plays it on a full episode and on
+  `evaluate_episodes` episodes at full randomization (1000 initial
+  successes), and merges it into the gaits file `output` under the task's
+  name. `start`: a task whose gait in `start_gaits` (None: the shipped
+  file) the search starts around. Returns the gait."""
+  if elite > population:
+    raise common.UsageError(f'--elite ({elite}) must be at most '
+                            f'--population ({population}).')
+  for key in ('randomize', 'initial_successes'):
+    if key in task_kwargs:
+      raise common.UsageError(
+          f'--task_kwargs may not set {key!r}: the search runs without '
+          'randomization and the evaluation at 1000 initial successes.')
+  common.check_task(task, task_kwargs)
+  env = suite.load('dexdlo', task,
+                   task_kwargs=dict(task_kwargs, randomize=False),
+                   environment_kwargs={'random_state': seed})
+  start_gait = None
+  if start:
+    try:
+      start_gait = check_gait(start, start_gaits)
+    except ValueError as error:
+      raise common.UsageError(f'--start: {error}') from None
+  gait, result = search(env, np.random.default_rng(seed), iterations,
+                        population, elite, episode_steps, log=log,
+                        start=start_gait, start_std=start_std)
+  log(f'best gait, {episode_steps} steps without randomization: {result}')
+  log(f'full episode: {play(env, gait)}')
+  if evaluate_episodes:
+    randomized = suite.load(
+        'dexdlo', task, task_kwargs=dict(task_kwargs, initial_successes=1000),
+        environment_kwargs={'random_state': seed})
+    results = [play(randomized, gait) for _ in range(evaluate_episodes)]
+    successes = sum(r['success'] for r in results)
+    log(f'full randomization: {successes} of {len(results)} episodes '
+        f'succeed; {results}')
+  if output:
+    found = load(output) if os.path.exists(output) else {}
+    found[task] = gait
+    with open(output, 'w') as file:
+      json.dump(found, file, indent=1)
+    log(f'Wrote {output}')
+  return gait

@@ -17,8 +17,9 @@ normalize their observations with them (`normalizer`), frozen.
 import numpy as np
 from stable_baselines3.common import vec_env
 
-# 'none': the paper's raw observation and reward.
-NORMALIZATIONS = ('none', 'observation', 'observation_and_reward')
+from . import configs
+
+NORMALIZATIONS = configs.NORMALIZATIONS  # 'none': the paper's setting.
 CLIP = 10.0  # VecNormalize's default clip_obs and clip_reward.
 EPSILON = 1e-8  # VecNormalize's default epsilon.
 

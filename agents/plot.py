@@ -9,39 +9,31 @@ shaded +- one standard deviation (paper Figs. "Training curves"). Runs are
 aligned on the steps that all of them logged.
 """
 
-import os
+# First: prepares MuJoCo's GL backend before the imports below load MuJoCo.
+from . import binaries
 
-from absl import app
 from absl import flags
+
+from . import curves
 
 _LOGDIRS = flags.DEFINE_list('logdirs', None, 'Comma-separated run '
                              'directories (one per seed), each with '
-                             'metrics.csv.')
-_OUTPUT = flags.DEFINE_string('output', None, 'PNG path; default '
-                              '<first logdir>/curves.png.')
+                             'metrics.csv.', required=True)
+_OUTPUT = binaries.define_output(None,
+                                 'PNG path; default <first logdir>/curves.png.')
 _TITLE = flags.DEFINE_string('title', None, 'Figure title.')
 
 
 def main(argv):
-  """Errors end in one line, `Error: ...` (agents.run_main)."""
-  if len(argv) > 1:
-    raise app.UsageError(f'Unexpected arguments {argv[1:]}.')
-  from . import common  # pylint: disable=g-import-not-at-top
-  from . import curves  # pylint: disable=g-import-not-at-top
-  from . import metrics  # pylint: disable=g-import-not-at-top
-  if _OUTPUT.value:
-    common.make_output_dir(os.path.dirname(os.path.abspath(_OUTPUT.value)),
-                           '--output')
-  output = _OUTPUT.value or os.path.join(_LOGDIRS.value[0], metrics.CURVES_PNG)
-  print(curves.plot_runs(_LOGDIRS.value, output, _TITLE.value))
+  """Errors end in one line, `Error: ...` (binaries.run_main)."""
+  del argv  # run_main refuses arguments that are not flags.
+  print(curves.plot(_LOGDIRS.value, _OUTPUT.value, _TITLE.value))
 
 
 def run():
   """The `dexdlo-plot` console script (setup.py) and `python -m
   agents.plot`."""
-  from . import run_main  # pylint: disable=g-import-not-at-top
-  flags.mark_flag_as_required('logdirs')
-  run_main(main)
+  binaries.run_main(main)
 
 
 if __name__ == '__main__':

@@ -40,6 +40,8 @@ import torch
 
 NET_ARCH = (1024, 512, 128)  # hidden units, paper Sec. "DexDLO Framework".
 SB3_GAMMA = 0.99  # SB3 PPO's default discount.
+SB3_N_STEPS = 2048  # SB3 PPO's default rollout length per environment.
+SB3_BATCH_SIZE = 64  # SB3 PPO's default minibatch size.
 SB3_ADAM_EPS = 1e-5  # what SB3's ActorCriticPolicy passes to Adam by default.
 # Observations per batched critic pass: 2048 x 1024 activations, ~8 MB.
 _VALUE_CHUNK = 2048

@@ -1,167 +1,46 @@
-r"""Shipped policies: the actor of a trained PPO run, without torch.
+r"""Ships a trained run's actor as a policy that runs without torch.
 
   python -m agents.pretrained --checkpoint=runs/grab_right/seed_0 \
       --eval_json=docs/results/grab_right/eval.json
 
-writes `assets/policies/grab_right.npz` (the actor's weights, float16: the
-paper's 1024-512-128 ReLU MLP and its 20 action means, about 4 MB) and
-`assets/policies/grab_right.json` (the task, its kwargs, the training step,
-the curriculum level reached, the success rate the evaluation recorded, and
-where the run came from). `agents.evaluate --policy=pretrained:grab_right`
-and `agents.render --policy=pretrained:grab_right` run it: the policy's
-deterministic action (the Gaussian's mean, clipped to [-1, 1], as SB3's
-`predict(deterministic=True)`), computed with NumPy in float32.
+writes `assets/policies/grab_right.npz` and `assets/policies/grab_right.json`
+(agents/policies.py says what they hold), which `agents.evaluate
+--policy=pretrained:grab_right` and `agents.render
+--policy=pretrained:grab_right` run.
 """
 
-import json
-import os
+# First: prepares MuJoCo's GL backend before the imports below load MuJoCo.
+from . import binaries
 
-from absl import app
 from absl import flags
-import numpy as np
 
-from . import normalization
+from . import policies
 
-PREFIX = 'pretrained:'
-_LAYERS = ('mlp_extractor.policy_net.0', 'mlp_extractor.policy_net.2',
-           'mlp_extractor.policy_net.4', 'action_net')
-
-
-def policy_dir():
-  """Where the shipped policies are (`common.asset_path`)."""
-  from . import common  # pylint: disable=g-import-not-at-top
-  return common.asset_path('policies')
-
-
-def shipped_tasks(directory=None):
-  """The tasks that have a shipped policy, sorted."""
-  directory = directory or policy_dir()
-  if not os.path.isdir(directory):
-    return ()
-  return tuple(sorted(name[:-len('.json')] for name in os.listdir(directory)
-                      if name.endswith('.json')))
-
-
-class UnknownPolicyError(ValueError):
-  """A `pretrained:<task>` that names no shipped policy."""
-
-
-class PretrainedPolicy:
-  """Maps a stacked observation (the Gymnasium adapter's) to the actor's
-  deterministic action in [-1, 1]."""
-
-  def __init__(self, weights, metadata):
-    # The observation normalization of the run (agents.normalization),
-    # when it had one.
-    self._normalization = (
-        (np.asarray(weights['obs_mean'], np.float64),
-         np.sqrt(np.asarray(weights['obs_var'], np.float64)
-                 + normalization.EPSILON))
-        if 'obs_mean' in weights else None)
-    self._layers = [(np.asarray(weights[f'{name}.weight'], np.float32),
-                     np.asarray(weights[f'{name}.bias'], np.float32))
-                    for name in _LAYERS]
-    self.metadata = dict(metadata)
-
-  @property
-  def task(self):
-    return self.metadata['task']
-
-  def __call__(self, observation):
-    if self._normalization is not None:
-      mean, scale = self._normalization
-      observation = np.clip((observation - mean) / scale,
-                            -normalization.CLIP, normalization.CLIP)
-    hidden = np.asarray(observation, np.float32)
-    for weight, bias in self._layers[:-1]:
-      hidden = np.maximum(hidden @ weight.T + bias, 0.0)
-    weight, bias = self._layers[-1]
-    return np.clip(hidden @ weight.T + bias, -1.0, 1.0)
-
-
-def load(name, directory=None):
-  """The shipped policy `name` (a task name, or `pretrained:<task>`)."""
-  directory = directory or policy_dir()
-  task = name[len(PREFIX):] if name.startswith(PREFIX) else name
-  available = shipped_tasks(directory)
-  if task not in available:
-    raise UnknownPolicyError(
-        f'No shipped policy for {task!r}; shipped: '
-        f'{", ".join(PREFIX + t for t in available) or "none"}.')
-  with open(os.path.join(directory, f'{task}.json')) as file:
-    metadata = json.load(file)
-  with np.load(os.path.join(directory, f'{task}.npz')) as weights:
-    return PretrainedPolicy(dict(weights), metadata)
-
-
-def export(checkpoint, directory, eval_json=None, source=None):
-  """Writes `<task>.npz` and `<task>.json` for a training checkpoint (a zip
-  or a log directory); returns the task. `eval_json`: an `agents.evaluate`
-  output whose first result's success rate is recorded; `source`: free text
-  (the command and commit the run came from)."""
-  # pylint: disable=g-import-not-at-top
-  from . import checkpoints
-  from . import common
-  # pylint: enable=g-import-not-at-top
-  path = checkpoints.resolve_checkpoint(checkpoint)
-  state = checkpoints.load_training_state(path)
-  config = state['config']
-  model = checkpoints.load_ppo(path, device='cpu')
-  parameters = model.policy.state_dict()
-  weights = {f'{name}.{kind}': parameters[f'{name}.{kind}'].numpy().astype(
-      np.float16) for name in _LAYERS for kind in ('weight', 'bias')}
-  if state.get('normalization') is not None:
-    weights.update(obs_mean=state['normalization']['obs_mean'],
-                   obs_var=state['normalization']['obs_var'])
-  curricula = state['rng'].get('curricula') or [None]
-  metadata = dict(
-      task=config['task'], task_kwargs=config['task_kwargs'],
-      max_episode_steps=config['max_episode_steps'], step=state['step'],
-      curriculum_state=curricula[0], source=source)
-  if eval_json:
-    with open(eval_json) as file:
-      try:
-        result = json.load(file)['results'][0]
-      except (ValueError, KeyError, IndexError, TypeError) as error:
-        raise common.UsageError(
-            f'--eval_json {eval_json!r} is not an agents.evaluate output '
-            f'({type(error).__name__}: {error}).') from error
-    metadata.update(success_rate=result['success_rate'],
-                    eval_episodes=result['episodes'],
-                    eval_initial_successes=result['initial_successes'])
-  os.makedirs(directory, exist_ok=True)
-  task = config['task']
-  np.savez_compressed(os.path.join(directory, f'{task}.npz'), **weights)
-  with open(os.path.join(directory, f'{task}.json'), 'w') as file:
-    json.dump(metadata, file, indent=2)
-  return task
+_CHECKPOINT = flags.DEFINE_string(
+    'checkpoint', None, 'Checkpoint zip or training log directory (its '
+    'newest).', required=True)
+_OUTPUT_DIR = flags.DEFINE_string('output_dir', None, 'Where to write '
+                                  '<task>.npz and <task>.json (default: '
+                                  'assets/policies).')
+_EVAL_JSON = flags.DEFINE_string('eval_json', None, 'agents.evaluate JSON '
+                                 'whose success rate the policy records.')
+_SOURCE = flags.DEFINE_string('source', None, 'The command and commit the '
+                              'run came from, recorded as given.')
 
 
 def main(argv):
-  """Errors end in one line, `Error: ...` (agents.run_main)."""
-  if len(argv) > 1:
-    raise app.UsageError(f'Unexpected arguments {argv[1:]}.')
-  values = flags.FLAGS
-  directory = values.output_dir or policy_dir()
-  task = export(values.checkpoint, directory, values.eval_json,
-                values.source)
-  print(f'Shipped {PREFIX}{task} in {directory}')
+  """Errors end in one line, `Error: ...` (binaries.run_main)."""
+  del argv  # run_main refuses arguments that are not flags.
+  directory = _OUTPUT_DIR.value or policies.policy_dir()
+  task = policies.export(_CHECKPOINT.value, directory, _EVAL_JSON.value,
+                         _SOURCE.value)
+  print(f'Shipped {policies.PREFIX}{task} in {directory}')
 
 
-def _define_flags():
-  """The binary's flags (defined only when it runs, so that evaluate and
-  render can import this module beside their own --checkpoint)."""
-  flags.DEFINE_string('checkpoint', None, 'Checkpoint zip or training log '
-                      'directory (its newest).', required=True)
-  flags.DEFINE_string('output_dir', None, 'Where to write <task>.npz and '
-                      '<task>.json (default: assets/policies).')
-  flags.DEFINE_string('eval_json', None, 'agents.evaluate JSON whose '
-                      'success rate the policy records.')
-  flags.DEFINE_string('source', None, 'The command and commit the run came '
-                      'from, recorded as given.')
+def run():
+  """`python -m agents.pretrained`."""
+  binaries.run_main(main)
 
 
 if __name__ == '__main__':
-  from . import run_main  # pylint: disable=g-import-not-at-top
-  _define_flags()
-  run_main(main)
+  run()

@@ -13,80 +13,42 @@ median step they first do, X's mean move toward G and the failures. With
 gait's held grasp, per reading.
 """
 
-import dataclasses
-import json
+# First: prepares MuJoCo's GL backend before the imports below load MuJoCo.
+from . import binaries
 
-from absl import app
 from absl import flags
 
-from dexdlo_suite import suite
-
-from . import metrics
 from . import probes
 
-_TASK = flags.DEFINE_enum('task', None, suite.TASK_NAMES, 'Task to probe.')
+_TASK = binaries.define_train_flags(names=('task',))['task']
 _READINGS = flags.DEFINE_list(
     'readings', list(probes.reading_names()),
     f'Readings to compare: any of {", ".join(probes.reading_names())}.')
 _SOURCES = flags.DEFINE_list(
     'sources', list(probes.SOURCES),
     f'Action sources: any of {", ".join(probes.SOURCES)}.')
-_EPISODES = flags.DEFINE_integer('episodes', 6, 'Episodes per reading and '
-                                 'source.', lower_bound=1)
+_EPISODES = binaries.define_episodes(6, 'per reading and source')
 _STEPS = flags.DEFINE_integer('steps', 300, 'Control steps per episode at '
                               'most.', lower_bound=1)
-_SEED = flags.DEFINE_integer('seed', 0, 'Seed of the episodes and actions.')
-_OUTPUT = flags.DEFINE_string('output', None, 'CSV file to write.')
+_SEED = binaries.define_seed('the episodes and actions')
+_OUTPUT = binaries.define_output(None, 'CSV file to write.')
 _SLIDE_FORCE_OUTPUT = flags.DEFINE_string(
     'slide_force_output', None, 'With a grab task: also measure each '
     'reading\'s slide force (agents/probes.py `slide_force`) and write it '
     'to this CSV.')
 
-COLUMNS = tuple(field.name for field in dataclasses.fields(probes.ProbeResult))
-
 
 def main(argv):
-  """Errors end in one line, `Error: ...` (agents.run_main)."""
-  if len(argv) > 1:
-    raise app.UsageError(f'Unexpected arguments {argv[1:]}.')
-  if _SLIDE_FORCE_OUTPUT.value and not _TASK.value.startswith('grab'):
-    raise app.UsageError('--slide_force_output needs a grab task, got '
-                         f'--task={_TASK.value}.')
-  for flag, names, valid in (('readings', _READINGS.value,
-                              probes.reading_names()),
-                             ('sources', _SOURCES.value, probes.SOURCES)):
-    unknown = [name for name in names if name not in valid]
-    if unknown:
-      raise app.UsageError(f'--{flag}: unknown {unknown}; valid: '
-                           f'{", ".join(valid)}.')
-  rows = []
-  for reading in _READINGS.value:
-    for source in _SOURCES.value:
-      result = dataclasses.asdict(probes.probe(
-          _TASK.value, reading, source, _EPISODES.value, _STEPS.value,
-          _SEED.value))
-      result['failures'] = json.dumps(result['failures'])
-      rows.append(result)
-      print(', '.join(f'{key}={value:.3g}' if isinstance(value, float)
-                      else f'{key}={value}' for key, value in result.items()),
-            flush=True)
-      if _OUTPUT.value:
-        metrics.write_csv(_OUTPUT.value, COLUMNS, rows)
-  if _SLIDE_FORCE_OUTPUT.value:
-    forces = []
-    for reading in _READINGS.value:
-      force = probes.slide_force(_TASK.value, reading, seed=_SEED.value)
-      print(f'reading={reading}, slide_force_n={force:.3g}', flush=True)
-      forces.append(dict(reading=reading, slide_force_n=force))
-    metrics.write_csv(_SLIDE_FORCE_OUTPUT.value, ('reading', 'slide_force_n'),
-                      forces)
+  """Errors end in one line, `Error: ...` (binaries.run_main)."""
+  del argv  # run_main refuses arguments that are not flags.
+  probes.run(_TASK.value, _READINGS.value, _SOURCES.value, _EPISODES.value,
+             _STEPS.value, _SEED.value, _OUTPUT.value,
+             _SLIDE_FORCE_OUTPUT.value)
 
 
 def run():
   """`python -m agents.probe`."""
-  from . import run_main  # pylint: disable=g-import-not-at-top
-  flags.mark_flag_as_required('task')
-  run_main(main)
+  binaries.run_main(main)
 
 
 if __name__ == '__main__':

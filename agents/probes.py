@@ -14,12 +14,15 @@ Action sources (`SOURCES`):
 """
 
 import dataclasses
+import json
 import math
 
 import numpy as np
 
+from . import common
 from . import experiments
 from . import gaits
+from . import metrics
 from . import ppo
 from . import vec_envs
 
@@ -178,3 +181,45 @@ def _ramp_until_slid(env, task, target, max_force, timestep):
     if relative() - start > SLIDE_DISTANCE:
       return force
   return math.nan
+
+
+COLUMNS = tuple(field.name for field in dataclasses.fields(ProbeResult))
+
+
+def run(task, readings, sources, episodes, max_steps, seed=0, output=None,
+        slide_force_output=None, log=common.print_line):
+  """agents.probe: a `probe` of every reading and source, each a line and,
+  with `output`, a row of that CSV (rewritten after each); with
+  `slide_force_output` (a grab task), then each reading's `slide_force`,
+  a line and a row of that CSV each. What cannot be run (an unknown
+  reading or source, a slide force of another task) is a UsageError before
+  any episode. Returns the probes' rows."""
+  for flag, names, valid in (('readings', readings, reading_names()),
+                             ('sources', sources, SOURCES)):
+    unknown = [name for name in names if name not in valid]
+    if unknown:
+      raise common.UsageError(f'--{flag}: unknown {unknown}; valid: '
+                              f'{", ".join(valid)}.')
+  if slide_force_output and not task.startswith('grab'):
+    raise common.UsageError('--slide_force_output needs a grab task, got '
+                            f'--task={task}.')
+  rows = []
+  for reading in readings:
+    for source in sources:
+      result = dataclasses.asdict(probe(task, reading, source, episodes,
+                                        max_steps, seed))
+      result['failures'] = json.dumps(result['failures'])
+      rows.append(result)
+      log(', '.join(f'{key}={value:.3g}' if isinstance(value, float)
+                    else f'{key}={value}' for key, value in result.items()))
+      if output:
+        metrics.write_csv(output, COLUMNS, rows)
+  if slide_force_output:
+    forces = []
+    for reading in readings:
+      force = slide_force(task, reading, seed=seed)
+      log(f'reading={reading}, slide_force_n={force:.3g}')
+      forces.append(dict(reading=reading, slide_force_n=force))
+    metrics.write_csv(slide_force_output, ('reading', 'slide_force_n'),
+                      forces)
+  return rows

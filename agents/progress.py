@@ -17,6 +17,12 @@ stderr, so stdout holds only the results.
 import contextlib
 import sys
 
+try:  # rich is optional: without it no bar is drawn.
+  from rich import console as rich_console
+  from rich import progress as rich_progress
+except ImportError:
+  rich_console = rich_progress = None
+
 
 def shown(enabled=True):
   """Whether a bar is drawn: `enabled` (the --progress_bar flag), both
@@ -28,11 +34,9 @@ def shown(enabled=True):
       return False
   except (AttributeError, ValueError):  # No stream, or a closed one.
     return False
-  try:
-    from rich.console import Console  # pylint: disable=g-import-not-at-top
-  except ImportError:
+  if rich_console is None:
     return False
-  return Console(file=sys.stderr).is_interactive
+  return rich_console.Console(file=sys.stderr).is_interactive
 
 
 class _NoBar:
@@ -68,10 +72,6 @@ def bar(description, total, enabled=True, stdout_above=False):
   if not shown(enabled):
     yield _NoBar()
     return
-  # pylint: disable=g-import-not-at-top
-  from rich import progress as rich_progress
-  from rich.console import Console
-  # pylint: enable=g-import-not-at-top
   columns = (  # tqdm.rich's: what training's bar shows.
       rich_progress.TextColumn('[progress.description]{task.description}'),
       rich_progress.BarColumn(),
@@ -82,7 +82,8 @@ def bar(description, total, enabled=True, stdout_above=False):
       rich_progress.TextColumn(']'))
   # stdout is left alone (the results) unless `stdout_above`; what else is
   # written to stderr meanwhile (warnings, logs) is printed above the bar.
-  with rich_progress.Progress(*columns, console=Console(file=sys.stderr),
+  console = rich_console.Console(file=sys.stderr)
+  with rich_progress.Progress(*columns, console=console,
                               redirect_stdout=stdout_above,
                               redirect_stderr=True) as progress:
     yield _Bar(progress, progress.add_task(description, total=total))

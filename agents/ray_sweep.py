@@ -1,21 +1,24 @@
-"""What agents.sweep runs on Ray Tune (imports Ray: the `sweep` extra).
+"""Running an experiment's trials on Ray Tune (the part of agents.sweep that
+imports Ray: the `sweep` extra).
 
-- `run_trial`, the trainable: one trial is agents.train's `Trainer` in the
-  Ray worker's own process, with the configuration agents.train builds
-  from its flags (`experiments.train_config`), so a trial writes what a
-  plain agents.train run writes and logs the same metrics. Each evaluation
-  row goes to Tune as a result. The trial's output goes to its folder's
-  train.log; a failure leaves the traceback in its error.txt.
+- `sweep`: what agents.sweep does. It refuses another sweep's folder and
+  a second agents.sweep on the same folder, runs the trials that are not
+  finished, then writes `summary.csv` and the experiment's figure.
+- `run_trial`, the trainable: one trial is agents.train's training
+  (`training.train`) in the Ray worker's own process, with the trial's
+  `configs.TrainConfig` (`experiments.train_config`), so a trial writes
+  what a plain agents.train run writes and logs the same metrics. Each
+  metrics row goes to Tune as a result. The trial's lines, and the log
+  records and warnings of the libraries it runs, go to its folder's
+  train.log through `logging`; a failure leaves the traceback in its
+  error.txt.
 - `run`: the Tuner. Ray Tune schedules the trials on the CPUs of the local
-  machine or of a cluster (`--address`), one CPU each by default (one
-  environment, as the paper), at most `--max_concurrent` at a time, and
-  keeps each trial's state in `<logdir>/ray/<experiment>`. Run again, it
-  restores that state (`Tuner.restore`): finished trials are not run
-  again, interrupted and failed ones are run again, and each of those
-  continues from the newest checkpoint in its folder (agents.train's
-  `--resume`, which the trial always passes). A trial that Tune's state
-  still shows as running although its folder holds the finished run
-  (a kill within the seconds before Tune saved its state) returns at once.
+  machine or of a cluster (`address`), `cpus_per_trial` each (one
+  environment, as the paper), at most `max_concurrent` at a time. Run
+  again, a sweep gives Tune the trials whose folders do not hold their
+  finished run, and each of those continues from the newest checkpoint in
+  its folder (agents.train's `--resume`, which every trial has), so
+  interrupted and failed trials go on and finished ones are not run again.
 - `Reporter`: a line on stdout per trial event (started or resumed,
   evaluated, finished, failed) and a bar of the steps of all trials.
 """
@@ -26,33 +29,19 @@ import logging
 import os
 import re
 import socket
-import sys
 import time
 import traceback
 
-# Tune's own status tables and its tracebacks of failed trials are off (the
-# Reporter's lines and the trials' error.txt replace them); values set in
-# the environment are kept.
-os.environ.setdefault('RAY_AIR_NEW_OUTPUT', '0')
-os.environ.setdefault('TUNE_PRINT_ALL_TRIAL_ERRORS', '0')
-
-# pylint: disable=g-import-not-at-top,wrong-import-position
 import ray
 from ray import tune
 
 from . import checkpoints
 from . import common
+from . import configs
 from . import experiments
 from . import progress
-# pylint: enable=g-import-not-at-top,wrong-import-position
+from . import training
 
-# Restoring a sweep killed before Tune wrote a trial's first result warns
-# that it has none; the trial's own folder has them.
-logging.getLogger('ray.tune.analysis.experiment_analysis').setLevel(
-    logging.ERROR)
-
-LOCK_WAIT_S = 120  # how long a trial waits for its folder's lock.
-_LOCK = '.lock'
 _SWEEP_LOCK = '.sweep.lock'
 
 
@@ -61,31 +50,29 @@ _SWEEP_LOCK = '.sweep.lock'
 
 def run_trial(tune_config):
   """Ray Tune's function trainable. `tune_config['trial']`: the trial's
-  name, train_config (agents.train's configuration) and command (the
-  sweep's command line)."""
+  name, train_config (its `TrainConfig.to_dict`) and command (the sweep's
+  command line)."""
   spec = tune_config['trial']
-  config = spec['train_config']
-  logdir = config['logdir']
-  os.makedirs(logdir, exist_ok=True)
-  with _locked(os.path.join(logdir, _LOCK), wait_s=LOCK_WAIT_S,
-               busy=f'{logdir} is being trained by another process (a '
-               'second sweep on the same --logdir?)'), _output_to(
-                   os.path.join(logdir, experiments.TRIAL_LOG)):
-    error_path = os.path.join(logdir, experiments.ERROR_TXT)
-    if os.path.exists(error_path):
-      os.remove(error_path)
+  config = configs.from_dict(spec['train_config'])
+  os.makedirs(config.logdir, exist_ok=True)
+  error_path = os.path.join(config.logdir, experiments.ERROR_TXT)
+  if os.path.exists(error_path):
+    os.remove(error_path)
+  with _logging_to(os.path.join(config.logdir,
+                                experiments.TRIAL_LOG)) as logger:
     try:
       step = checkpoints.finished_step(config)
       if step is not None:
-        print(f'{logdir} is already at step {step} >= --total_steps='
-              f'{config["total_steps"]}; nothing to train.', flush=True)
-        rows = experiments.trial_metrics(logdir)
+        logger.info(f'{config.logdir} is already at step {step} >= '
+                    f'--total_steps={config.total_steps}; nothing to train.')
+        rows = experiments.trial_metrics(config.logdir)
         if rows:
           tune.report(_result(rows[-1]))
         return
-      trainer = _reporting_trainer()(config, command=spec['command'])
-      trainer.train()
+      training.train(config, command=spec['command'], log=logger.info,
+                     on_row=lambda row: tune.report(_result(row)))
     except BaseException:
+      logger.exception('The trial failed.')
       with open(error_path, 'w') as file:
         file.write(traceback.format_exc())
       raise
@@ -95,59 +82,25 @@ def _result(row):
   return {key: float(value) for key, value in row.items()}
 
 
-def _reporting_trainer():
-  """agents.train's Trainer, each of whose metrics rows is a Tune result.
-  (Imported here: agents.train defines its flags at import, which must not
-  meet agents.sweep's in the driver.)"""
-  from . import train  # pylint: disable=g-import-not-at-top
-
-  class ReportingTrainer(train.Trainer):
-
-    def log_row(self, step, episodes, timing):
-      row = super().log_row(step, episodes, timing)
-      tune.report(_result(row))
-      return row
-
-  return ReportingTrainer
-
-
 @contextlib.contextmanager
-def _locked(path, wait_s, busy):
-  """Holds an exclusive lock on `path` (flock; released when the process
-  dies, SIGKILL included); waits up to `wait_s` s, then raises a UsageError
-  saying `busy`."""
-  with open(path, 'a') as file:
-    deadline = time.monotonic() + wait_s
-    while True:
-      try:
-        fcntl.flock(file, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        break
-      except BlockingIOError:
-        if time.monotonic() >= deadline:
-          raise common.UsageError(f'{busy}.') from None
-        time.sleep(0.5)
-    yield
-
-
-@contextlib.contextmanager
-def _output_to(path):
-  """Sends this process's stdout and stderr (file descriptors 1 and 2:
-  Python's prints, absl's logs and MuJoCo's warnings alike) to `path`,
-  appended."""
-  sys.stdout.flush()
-  sys.stderr.flush()
-  saved = os.dup(1), os.dup(2)
-  with open(path, 'a') as log:
-    os.dup2(log.fileno(), 1)
-    os.dup2(log.fileno(), 2)
+def _logging_to(path):
+  """Yields the trial's logger; while the block runs, this process's log
+  records at INFO and above (the trial's lines, absl's logs) and Python's
+  warnings are appended to `path` too."""
+  handler = logging.FileHandler(path)
+  handler.setFormatter(logging.Formatter('%(message)s'))
+  root = logging.getLogger()
+  level = root.level
+  root.addHandler(handler)
+  root.setLevel(logging.INFO)
+  logging.captureWarnings(True)
   try:
-    yield
+    yield logging.getLogger(__name__)
   finally:
-    sys.stdout.flush()
-    sys.stderr.flush()
-    for descriptor, original in zip((1, 2), saved):
-      os.dup2(original, descriptor)
-      os.close(original)
+    logging.captureWarnings(False)
+    root.setLevel(level)
+    root.removeHandler(handler)
+    handler.close()
 
 
 # --- The driver. ---
@@ -172,30 +125,34 @@ def _number(value, digits):
   return 'n/a' if value != value else f'{value:.{digits}f}'
 
 
-class Reporter:
-  """The sweep's output: one line per trial event, and the overall bar."""
+def _finished(config):
+  """Whether the trial of `config` holds its finished run without an
+  error; a checkpoint that cannot be read is the trial's to report."""
+  try:
+    step = checkpoints.finished_step(config)
+  except common.UsageError:
+    return False
+  return step is not None and experiments.trial_error(config.logdir) is None
 
-  def __init__(self, trials, root, total_steps, bar):
-    self._trials = {t.name: t for t in trials}
+
+class Reporter:
+  """The sweep's output: one line per trial event, and the overall bar.
+  `trials`: trial name -> (Trial, TrainConfig); `finished_earlier`: how
+  many of them an earlier run of the sweep finished."""
+
+  def __init__(self, trials, root, bar, finished_earlier):
+    self._trials = trials
     self._root = root
-    self._total_steps = total_steps
     self._bar = bar
     self._start = time.monotonic()
     self._trial_start = {}
     self._steps = {}
-    self._finished = 0
-    for trial in trials:
-      rows = experiments.trial_metrics(trial.logdir(root))
+    for name, (_, config) in trials.items():
+      rows = experiments.trial_metrics(config.logdir)
       step = int(rows[-1]['step']) if rows else 0
-      self._steps[trial.name] = min(step, total_steps)
-      if rows and step >= total_steps and not experiments.trial_error(
-          trial.logdir(root)):
-        self._finished += 1
+      self._steps[name] = min(step, config.total_steps)
+    self._finished = finished_earlier
     self._update_bar()
-
-  @property
-  def finished_earlier(self):
-    return self._finished
 
   def _update_bar(self):
     self._bar.update(sum(self._steps.values()))
@@ -208,8 +165,7 @@ class Reporter:
 
   def started(self, name):
     self._trial_start[name] = time.monotonic()
-    found = checkpoints.list_checkpoints(
-        self._trials[name].logdir(self._root))
+    found = checkpoints.list_checkpoints(self._trials[name][1].logdir)
     self._line(name, f'resumed from step {found[-1][0]}' if found
                else 'started')
 
@@ -217,7 +173,7 @@ class Reporter:
     if 'step' not in result:
       return
     step = int(result['step'])
-    self._steps[name] = min(step, self._total_steps)
+    self._steps[name] = min(step, self._trials[name][1].total_steps)
     self._update_bar()
     self._line(name, f'evaluated at step {step}: success '
                f'{_number(result["eval_success_rate"], 2)}, eval reward '
@@ -226,9 +182,9 @@ class Reporter:
 
   def finished(self, name):
     self._finished += 1
-    row = experiments.summary_row(self._trials[name], self._root,
-                                  self._total_steps)
-    self._steps[name] = min(row['steps'], self._total_steps)
+    trial, config = self._trials[name]
+    row = experiments.summary_row(trial, self._root, config.total_steps)
+    self._steps[name] = min(row['steps'], config.total_steps)
     self._update_bar()
     took = time.monotonic() - self._trial_start.get(name, self._start)
     self._line(name, f'finished at step {row["steps"]} in {_duration(took)}: '
@@ -237,35 +193,39 @@ class Reporter:
                f'[{self._finished} of {len(self._trials)} trials finished]')
 
   def failed(self, name, error):
-    logdir = self._trials[name].logdir(self._root)
+    logdir = self._trials[name][1].logdir
     self._line(name, f'failed: {error} (traceback: '
                f'{os.path.join(logdir, experiments.ERROR_TXT)})')
 
 
-_reporter = None  # The driver's Reporter while `run` runs.
-
-
 class TrialEvents(tune.Callback):
-  """Passes Tune's trial events to the driver's `Reporter`. Tune pickles
-  its callbacks into the experiment and restores them with it, so this
-  holds nothing: the Reporter of the command that runs is the one told."""
+  """Passes Tune's trial events to the sweep's `Reporter`."""
+
+  def __init__(self, reporter):
+    self._reporter = reporter
+
+  def __reduce__(self):
+    # Tune pickles its callbacks into the experiment's state, for a
+    # Tuner.restore that a sweep does not use; the Reporter, with its
+    # terminal, stays here.
+    return (TrialEvents, (None,))
 
   def on_trial_start(self, iteration, trials, trial, **info):
-    _reporter.started(_trial_name(trial))
+    self._reporter.started(_trial_name(trial))
 
   def on_trial_result(self, iteration, trials, trial, result, **info):
-    _reporter.evaluated(_trial_name(trial), result)
+    self._reporter.evaluated(_trial_name(trial), result)
 
   def on_trial_complete(self, iteration, trials, trial, **info):
-    _reporter.finished(_trial_name(trial))
+    self._reporter.finished(_trial_name(trial))
 
   def on_trial_error(self, iteration, trials, trial, **info):
     error = None
     if trial.error_file and os.path.exists(trial.error_file):
       with open(trial.error_file) as file:
         error = file.read()
-    _reporter.failed(_trial_name(trial),
-                     _record_error(trial.config['trial'], error))
+    self._reporter.failed(_trial_name(trial),
+                          _record_error(trial.config['trial'], error))
 
 
 def _record_error(spec, error):
@@ -291,6 +251,16 @@ def _worker_env():
     checkout = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env['PYTHONPATH'] = checkout + os.pathsep + '${PYTHONPATH}'
   return env
+
+
+def check_address(address):
+  """A UsageError for a Ray address a sweep cannot run on."""
+  if address and address.startswith('ray://'):
+    raise common.UsageError(
+        f'--address={address!r}: give the cluster\'s own address '
+        '(<head>:6379, as `ray start --head` prints it) and run the sweep on '
+        'a machine of the cluster; it reads its trials\' folders, which a '
+        'Ray Client (ray://) connection from outside cannot.')
 
 
 def _start_ray(address):
@@ -323,59 +293,96 @@ def _start_ray(address):
         '--head` and pass the address it prints.') from None
 
 
-def run(experiment, trials, settings, root, command, max_concurrent=None,
-        address=None, progress_bar=True):
-  """Runs (or resumes) the sweep of `trials` in `root`; returns trial name
-  -> error line of the trials that failed."""
-  path = os.path.join(root, experiments.RAY_DIR, experiment.name)
-  with _locked(os.path.join(root, _SWEEP_LOCK), wait_s=0,
-               busy=f'Another agents.sweep is running on --logdir={root!r}'):
-    specs = []
-    for trial in trials:
-      config = experiments.train_config(trial, root, settings)
-      os.makedirs(config['logdir'], exist_ok=True)
-      experiments.write_trial_record(trial, config, command)
-      specs.append(dict(name=trial.name, train_config=config,
-                        command=list(command)))
-    _start_ray(address)
+def run(experiment, specs, root, reporter, cpus_per_trial,
+        max_concurrent=None, address=None):
+  """Runs the trials `specs` (`run_trial`'s) on Ray Tune, telling
+  `reporter` their events; returns trial name -> error line of the trials
+  that failed."""
+  # Tune's own status tables and its tracebacks of failed trials are off
+  # (the Reporter's lines and the trials' error.txt replace them); values
+  # set in the environment are kept. Tune reads them when it runs.
+  os.environ.setdefault('RAY_AIR_NEW_OUTPUT', '0')
+  os.environ.setdefault('TUNE_PRINT_ALL_TRIAL_ERRORS', '0')
+  _start_ray(address)
+  try:
+    tuner = tune.Tuner(
+        tune.with_resources(run_trial, {'cpu': cpus_per_trial}),
+        param_space={'trial': tune.grid_search(specs)},
+        tune_config=tune.TuneConfig(
+            max_concurrent_trials=max_concurrent, reuse_actors=False,
+            trial_name_creator=_trial_name,
+            trial_dirname_creator=_trial_dirname),
+        run_config=tune.RunConfig(
+            name=experiment.name,
+            storage_path=os.path.join(root, experiments.RAY_DIR), verbose=0,
+            callbacks=[TrialEvents(reporter)],
+            failure_config=tune.FailureConfig(max_failures=0)))
+    results = tuner.fit()
+  finally:
+    if not address:
+      ray.shutdown()
+  return {result.config['trial']['name']: _record_error(
+      result.config['trial'], result.error)
+          for result in results if result.error is not None}
+
+
+@contextlib.contextmanager
+def _only_sweep_on(root):
+  """Holds `root`'s sweep lock (flock: released when the process dies,
+  SIGKILL included), or raises a UsageError when another agents.sweep
+  holds it."""
+  with open(os.path.join(root, _SWEEP_LOCK), 'a') as file:
     try:
-      trainable = tune.with_resources(run_trial,
-                                      {'cpu': settings.cpus_per_trial})
-      restoring = tune.Tuner.can_restore(path)
-      if restoring:
-        tuner = tune.Tuner.restore(path, trainable, resume_unfinished=True,
-                                   resume_errored=True)
-      else:
-        tuner = tune.Tuner(
-            trainable, param_space={'trial': tune.grid_search(specs)},
-            tune_config=tune.TuneConfig(
-                max_concurrent_trials=max_concurrent, reuse_actors=False,
-                trial_name_creator=_trial_name,
-                trial_dirname_creator=_trial_dirname),
-            run_config=tune.RunConfig(
-                name=experiment.name,
-                storage_path=os.path.join(root, experiments.RAY_DIR),
-                verbose=0, callbacks=[TrialEvents()],
-                failure_config=tune.FailureConfig(max_failures=0)))
-      total = settings.total_steps * len(trials)
-      with progress.bar(f'{experiment.name}: steps of {len(trials)} trials',
-                        total=total, enabled=progress_bar,
-                        stdout_above=True) as bar:
-        global _reporter  # pylint: disable=global-statement
-        _reporter = Reporter(trials, root, settings.total_steps, bar)
-        if restoring:
-          print(f'Resuming the sweep in {root}: {_reporter.finished_earlier} '
-                f'of {len(trials)} trials finished earlier.', flush=True)
-        try:
-          results = tuner.fit()
-        finally:
-          _reporter = None
-    finally:
-      if not address:
-        ray.shutdown()
-  errors = {}
-  for result in results:
-    if result.error is not None:
-      spec = result.config['trial']
-      errors[spec['name']] = _record_error(spec, result.error)
-  return errors
+      fcntl.flock(file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+      raise common.UsageError(f'Another agents.sweep is running on '
+                              f'--logdir={root!r}.') from None
+    yield
+
+
+def sweep(experiment, tasks, conditions, seeds, settings, root, command,
+          max_concurrent=None, address=None, progress_bar=True):
+  """agents.sweep: runs (or resumes) the trials of `experiment`'s `tasks`
+  x `conditions` x `seeds` seeds with `settings` in the folder `root`,
+  then writes summary.csv and the figure and prints the table. `command`:
+  the sweep's command line, which each trial records. Returns the summary
+  rows."""
+  check_address(address)
+  trials = experiments.grid(tasks, conditions, seeds)
+  named = {trial.name: (trial, experiments.train_config(trial, root,
+                                                       settings))
+           for trial in trials}
+  for _, config in named.values():
+    training.check(config)
+  common.make_output_dir(root, '--logdir')
+  with _only_sweep_on(root):
+    resumed = experiments.check_same_sweep(root, experiments.sweep_record(
+        experiment, tasks, conditions, seeds, settings))
+    print(f'{experiment.name} ({experiment.paper}): {len(trials)} '
+          f'trial{"s" if len(trials) > 1 else ""} in {root}', flush=True)
+    for trial, config in named.values():
+      os.makedirs(config.logdir, exist_ok=True)
+      experiments.write_trial_record(trial, config, command)
+    errors = {}
+    with progress.bar(
+        f'{experiment.name}: steps of {len(trials)} trials',
+        total=sum(config.total_steps for _, config in named.values()),
+        enabled=progress_bar, stdout_above=True) as bar:
+      unfinished = [name for name, (_, config) in named.items()
+                    if not _finished(config)]
+      finished = len(trials) - len(unfinished)
+      reporter = Reporter(named, root, bar, finished)
+      if resumed:
+        print(f'Resuming the sweep in {root}: {finished} of {len(trials)} '
+              'trials finished earlier.', flush=True)
+      specs = [dict(name=name, train_config=named[name][1].to_dict(),
+                    command=list(command)) for name in unfinished]
+      if specs:
+        errors = run(experiment, specs, root, reporter,
+                     settings.cpus_per_trial, max_concurrent, address)
+  summary, rows = experiments.write_summary(trials, root, settings, errors)
+  figure = experiments.plot_experiment(
+      experiment, trials, root, os.path.join(root, f'{experiment.name}.png'))
+  print(experiments.summary_table(rows))
+  print(f'Summary: {summary}\nFigure: {figure}', flush=True)
+  return rows

@@ -5,6 +5,9 @@ them: `make_vec_env`, with SubprocVecEnv workers pinned one per core.
 import functools
 import os
 
+from stable_baselines3.common import env_util
+from stable_baselines3.common import vec_env
+
 from dexdlo_suite import gym_env
 
 
@@ -31,37 +34,28 @@ def worker_cpus(n_envs):
   return [cpus[i % len(cpus)] for i in range(n_envs)]
 
 
-def pinned_subproc_vec_env():
+class PinnedSubprocVecEnv(vec_env.SubprocVecEnv):
   """SB3's SubprocVecEnv with worker i pinned to core `worker_cpus(n)[i]`
-  (a subclass; nothing else differs). Unpinned, the scheduler moves the
-  workers between cores, each move leaving the physics' data in the other
-  core's cache: on the 2-core build machine, 2 pinned workers gave 1.64-1.85x
-  the throughput of 1 where unpinned ones gave 1.50-1.65x (BUILD_NOTES.md,
+  (nothing else differs). Unpinned, the scheduler moves the workers between
+  cores, each move leaving the physics' data in the other core's cache: on
+  the 2-core build machine, 2 pinned workers gave 1.64-1.85x the throughput
+  of 1 where unpinned ones gave 1.50-1.65x (BUILD_NOTES.md,
   "SubprocVecEnv")."""
-  from stable_baselines3.common import vec_env  # pylint: disable=g-import-not-at-top
 
-  class PinnedSubprocVecEnv(vec_env.SubprocVecEnv):
-
-    def __init__(self, env_fns, start_method=None):
-      cpus = worker_cpus(len(env_fns))
-      super().__init__([functools.partial(_pinned, fn, cpu)
-                        for fn, cpu in zip(env_fns, cpus)], start_method)
-
-  return PinnedSubprocVecEnv
+  def __init__(self, env_fns, start_method=None):
+    cpus = worker_cpus(len(env_fns))
+    super().__init__([functools.partial(_pinned, fn, cpu)
+                      for fn, cpu in zip(env_fns, cpus)], start_method)
 
 
 def make_vec_env(factory, n_envs, seed, pin_workers=True):
   """`n_envs` Monitor-wrapped environments from `factory`, seeded from
   `seed` as SB3's `make_vec_env` seeds them: a DummyVecEnv for one, else a
-  SubprocVecEnv, its workers pinned one per core (`pinned_subproc_vec_env`)
+  SubprocVecEnv, its workers pinned one per core (`PinnedSubprocVecEnv`)
   unless `pin_workers` is False."""
-  # pylint: disable=g-import-not-at-top
-  from stable_baselines3.common import env_util
-  from stable_baselines3.common import vec_env
-  # pylint: enable=g-import-not-at-top
   if n_envs == 1:
     cls = vec_env.DummyVecEnv
   else:
-    cls = pinned_subproc_vec_env() if pin_workers else vec_env.SubprocVecEnv
+    cls = PinnedSubprocVecEnv if pin_workers else vec_env.SubprocVecEnv
   return env_util.make_vec_env(factory, n_envs=n_envs, seed=seed,
                                vec_env_cls=cls)

@@ -104,30 +104,28 @@ def freeze_actor(policy, frozen):
     parameter.requires_grad_(not frozen)
 
 
-def warm_start(model, config, log=print):
-  """Clones the gait `config['warm_start']['gait']` into `model`'s actor
-  (steps 1 and 2 of the module doc), on demonstrations from a fresh
-  environment of the training task at full randomization, seeded from
-  `config['seed']`."""
-  settings = config['warm_start']
+def warm_start(model, config, gait, log=print):
+  """Clones `gait` into `model`'s actor (steps 1 and 2 of the module doc),
+  on demonstrations from a fresh environment of the training task of
+  `config` (a `configs.TrainConfig`) at full randomization, seeded from its
+  seed, with its warm-start settings."""
   env = vec_envs.make_env(
-      config['task'],
-      dict(config['task_kwargs'],
+      config.task,
+      dict(config.task_kwargs,
            initial_successes=DEMONSTRATION_INITIAL_SUCCESSES),
-      config['max_episode_steps'])
-  seed = config['seed'] + DEMONSTRATION_SEED_OFFSET
+      config.max_episode_steps)
+  seed = config.seed + DEMONSTRATION_SEED_OFFSET
   try:
     observations, actions, successes = demonstrations(
-        env, settings['gait'], settings['episodes'], seed)
+        env, gait, config.warm_start_episodes, seed)
   finally:
     env.close()
-  error = clone(model.policy, observations, actions, settings['epochs'],
-                settings['log_std'], seed)
-  log(f'Warm start: {settings["episodes"]} gait episodes ({successes} '
-      f'successes, {len(actions)} steps) cloned in {settings["epochs"]} '
-      f'epochs, mean squared error {error:.2e}; log-std '
-      f'{settings["log_std"]}; critic alone for {settings["critic_steps"]} '
-      f'steps.')
+  error = clone(model.policy, observations, actions, config.warm_start_epochs,
+                config.warm_start_log_std, seed)
+  log(f'Warm start: {config.warm_start_episodes} gait episodes ({successes} '
+      f'successes, {len(actions)} steps) cloned in '
+      f'{config.warm_start_epochs} epochs, mean squared error {error:.2e}; '
+      f'log-std {config.warm_start_log_std}; critic alone for '
+      f'{config.warm_start_critic_steps} steps.')
   return dict(steps=len(actions), successes=successes,
               mean_squared_error=error)
-

@@ -2,7 +2,8 @@
 error), a non-zero exit and no traceback; `--debug_traceback` shows it.
 
 Each case is a quick failure in a subprocess (no training, no episodes).
-`agents.run_main` is the one place that turns the errors into messages.
+`agents.binaries.run_main` is the one place that turns the errors into
+messages.
 """
 
 import os

@@ -7,6 +7,7 @@ checkout's `agents` made unimportable, so a module that still needed it
 would fail.
 """
 
+import ast
 import configparser
 import os
 import subprocess
@@ -104,3 +105,55 @@ def test_agents_modules_import_each_other_relatively():
                    if line.strip().startswith(('from agents ',
                                                'import agents'))]
   assert not absolute, absolute
+
+
+_BINARY_MODULES = sorted(set(_SCRIPTS.values())
+                         | {'probe', 'gait_search', 'pretrained'})
+
+
+def _modules():
+  """agents/ module name -> its parsed source."""
+  folder = os.path.join(_REPO, 'agents')
+  parsed = {}
+  for name in sorted(os.listdir(folder)):
+    if name.endswith('.py'):
+      with open(os.path.join(folder, name)) as file:
+        source = file.read()
+      parsed[name[:-len('.py')]] = (source, ast.parse(source))
+  return parsed
+
+
+def test_agents_modules_import_at_the_top():
+  """An import inside a function keeps an optional dependency optional,
+  and its line says so."""
+  inside = []
+  for module, (source, tree) in _modules().items():
+    lines = source.splitlines()
+    for function in ast.walk(tree):
+      if not isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef)):
+        continue
+      for node in ast.walk(function):
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+          nearby = ' '.join(lines[max(0, node.lineno - 2):node.lineno])
+          if 'optional' not in nearby:
+            inside.append(f'{module}.py:{node.lineno}')
+  assert not inside, inside
+
+
+def test_only_the_binaries_define_flags_and_they_start_with_binaries():
+  modules = _modules()
+  assert set(_BINARY_MODULES) < set(modules)
+  for module, (source, tree) in modules.items():
+    imports = [node for node in tree.body
+               if isinstance(node, (ast.Import, ast.ImportFrom))]
+    if module in _BINARY_MODULES:
+      first = imports[0]
+      assert (first.module, [a.name for a in first.names]) == (
+          None, ['binaries']), module
+    elif module != 'binaries':
+      assert 'DEFINE' not in source, module
+      assert not any(isinstance(node, ast.ImportFrom)
+                     and node.module in ('absl.flags', None)
+                     and 'binaries' in [a.name for a in node.names]
+                     for node in ast.walk(tree)), module
+      assert 'from absl import flags' not in source, module

@@ -13,7 +13,7 @@ from stable_baselines3.common import vec_env
 from agents import checkpoints
 from agents import episodes
 from agents import normalization
-from agents import pretrained
+from agents import policies
 from agents import vec_envs
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -89,7 +89,7 @@ def test_a_checkpoint_keeps_the_statistics_and_its_policy_uses_them(
   path = checkpoints.resolve_checkpoint(normalized_run)
   state = checkpoints.load_training_state(path)
   saved = state['normalization']
-  assert state['config']['normalize'] == 'observation_and_reward'
+  assert state['config'].normalize == 'observation_and_reward'
   assert saved['obs_count'] > 2 * ROLLOUT and saved['norm_reward']
   policy = episodes.load_checkpoint_policy(path)
   model = checkpoints.load_ppo(path, device='cpu')
@@ -106,8 +106,8 @@ def test_a_checkpoint_keeps_the_statistics_and_its_policy_uses_them(
     observation, *_ = env.step(action)
   # The shipped form carries the statistics too.
   directory = str(tmp_path / 'policies')
-  pretrained.export(normalized_run, directory)
-  shipped = pretrained.load('grab_right', directory)
+  policies.export(normalized_run, directory)
+  shipped = policies.load('grab_right', directory)
   observation, _ = env.reset(seed=0)
   np.testing.assert_allclose(shipped(observation),
                              policy.predict(observation), atol=0.02)

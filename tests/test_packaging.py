@@ -139,10 +139,10 @@ _INSTALLED_CHECK = textwrap.dedent("""
     import numpy as np
     import dexdlo_suite
     from dexdlo_suite import arena, suite
-    from dexdlo_suite_agents import pretrained
+    from dexdlo_suite_agents import policies
     prefix = sys.argv[1]
     for path in (dexdlo_suite.__file__, arena._ARENA_XML,
-                 pretrained.__file__, pretrained.policy_dir()):
+                 policies.__file__, policies.policy_dir()):
       assert os.path.realpath(path).startswith(prefix), path
     try:
       import agents
@@ -160,7 +160,7 @@ _INSTALLED_CHECK = textwrap.dedent("""
       steps[name] = env.task.step_count
       env.close()
     print(json.dumps(dict(steps=steps,
-                          policies=list(pretrained.shipped_tasks()))))
+                          policies=list(policies.shipped_tasks()))))
 """)
 
 

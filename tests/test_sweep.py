@@ -305,12 +305,12 @@ def test_from_scratch_trials_train_the_reading_and_normalization_they_name(
   assert experiment.tasks == ('grab_left', 'grab_right', 'pull')
   conditions = {c.name: c for c in experiment.conditions}
   assert list(conditions)[:2] == ['paper', 'normalized']
-  settings = experiments.Settings(total_steps=2048)
+  settings = experiments.Settings(train=dict(total_steps=2048))
   for name, condition in conditions.items():
     trial = experiments.Trial('grab_left', condition, 0)
     config = experiments.train_config(trial, str(tmp_path), settings)
     command = experiments.train_command(config)
-    overrides = config['task_kwargs'].get('config_overrides', {})
+    overrides = config.task_kwargs.get('config_overrides', {})
     readings = [r for r in name.split('+') if r != 'normalized']
     if name == 'paper':
       readings = []
@@ -320,8 +320,8 @@ def test_from_scratch_trials_train_the_reading_and_normalization_they_name(
       expected.update(experiments.TASK_READINGS[reading][1])
     assert overrides == expected, name
     normalized = 'normalized' in name.split('+')
-    assert config['normalize'] == ('observation_and_reward' if normalized
-                                   else 'none')
+    assert config.normalize == ('observation_and_reward' if normalized
+                                else 'none')
     assert ('--normalize=observation_and_reward' in command) == normalized
   # The readings' values are those the task accepts.
   env = suite.load('dexdlo', 'grab_left', task_kwargs=dict(

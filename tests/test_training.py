@@ -69,7 +69,7 @@ def test_training_writes_checkpoint_logs_and_plot(trained):
   path = found[-1][1]
   state = checkpoints.load_training_state(path)
   assert state['step'] == 3 * ROLLOUT
-  assert state['config']['task'] == 'grab_right'
+  assert state['config'].task == 'grab_right'
   with zipfile.ZipFile(path) as archive:
     assert 'policy.optimizer.pth' in archive.namelist()
   from stable_baselines3 import PPO  # pylint: disable=g-import-not-at-top
@@ -188,7 +188,7 @@ def test_a_learning_rate_deviation_reaches_the_model_and_survives_resume(
   path = checkpoints.list_checkpoints(logdir)[-1][1]
   state = checkpoints.load_training_state(path)
   assert state['step'] == 2 * ROLLOUT
-  assert state['config']['ppo_kwargs']['learning_rate'] == 3e-5
+  assert state['config'].ppo_learning_rate == 3e-5
   from stable_baselines3 import PPO  # pylint: disable=g-import-not-at-top
   model = PPO.load(path, device='cpu')
   assert model.learning_rate == 3e-5
@@ -250,14 +250,14 @@ def test_a_summary_counts_how_the_episodes_ended():
 def test_a_shipped_policy_acts_as_its_checkpoint(trained, tmp_path):
   logdir, _ = trained
   from agents import ppo  # pylint: disable=g-import-not-at-top
-  from agents import pretrained  # pylint: disable=g-import-not-at-top
+  from agents import policies  # pylint: disable=g-import-not-at-top
   directory = str(tmp_path / 'policies')
-  assert pretrained.export(logdir, directory, source='test') == 'grab_right'
-  assert pretrained.shipped_tasks(directory) == ('grab_right',)
+  assert policies.export(logdir, directory, source='test') == 'grab_right'
+  assert policies.shipped_tasks(directory) == ('grab_right',)
   size = sum(os.path.getsize(os.path.join(directory, name))
              for name in os.listdir(directory))
   assert size < 8e6  # the actor only, float16.
-  policy = pretrained.load('pretrained:grab_right', directory)
+  policy = policies.load('pretrained:grab_right', directory)
   assert policy.metadata['step'] == 3 * ROLLOUT
   assert policy.metadata['task_kwargs'] == {}
   model = ppo.PPO.load(checkpoints.resolve_checkpoint(logdir), device='cpu')
@@ -268,8 +268,8 @@ def test_a_shipped_policy_acts_as_its_checkpoint(trained, tmp_path):
     np.testing.assert_allclose(policy(observation), expected, atol=0.02)
     observation, *_ = env.step(expected)
   env.close()
-  with pytest.raises(pretrained.UnknownPolicyError, match='grab_right'):
-    pretrained.load('pretrained:bend', directory)
+  with pytest.raises(policies.UnknownPolicyError, match='grab_right'):
+    policies.load('pretrained:bend', directory)
 
 
 @pytest.mark.parametrize('module, args', [
@@ -303,8 +303,8 @@ def test_parallel_envs_train(tmp_path):
                 f'--total_steps={2 * ROLLOUT}', f'--logdir={logdir}')
   assert result.returncode == 0, result.stderr[-3000:]
   assert _steps(logdir) == [0, ROLLOUT, 2 * ROLLOUT]
-  assert checkpoints.load_training_state(checkpoints.resolve_checkpoint(logdir))[
-      'config']['n_envs'] == 2
+  assert checkpoints.load_training_state(checkpoints.resolve_checkpoint(
+      logdir))['config'].n_envs == 2
 
 
 def test_checkpoint_write_is_atomic(tmp_path):
@@ -487,8 +487,8 @@ def test_vec_env_workers_are_pinned_one_per_core():
 
 
 def _shipped():
-  from agents import pretrained  # pylint: disable=g-import-not-at-top
-  return pretrained.shipped_tasks()
+  from agents import policies  # pylint: disable=g-import-not-at-top
+  return policies.shipped_tasks()
 
 
 @pytest.mark.long
@@ -497,10 +497,10 @@ def test_each_shipped_policy_keeps_half_its_recorded_success(task):
   """A physics change that breaks what a shipped policy learned shows here:
   over 20 deterministic episodes at the evaluation's randomization level it
   must reach at least half the success rate recorded when it was shipped."""
-  from agents import evaluate  # pylint: disable=g-import-not-at-top
-  from agents import pretrained  # pylint: disable=g-import-not-at-top
-  metadata = pretrained.load(task).metadata
-  summary, *_ = evaluate.evaluate_pretrained(
-      pretrained.PREFIX + task, episodes=20, seed=0,
+  from agents import evaluation  # pylint: disable=g-import-not-at-top
+  from agents import policies  # pylint: disable=g-import-not-at-top
+  metadata = policies.load(task).metadata
+  summary, *_ = evaluation.evaluate_pretrained(
+      policies.PREFIX + task, episodes=20, seed=0,
       initial_successes=metadata['eval_initial_successes'])
   assert summary['success_rate'] >= 0.5 * metadata['success_rate']

@@ -134,7 +134,7 @@ def test_a_warm_started_run_trains_the_critic_first_and_resumes(tmp_path):
   log_stds = {}
   for step, path in checkpoints.list_checkpoints(logdir):
     state = checkpoints.load_training_state(path)
-    assert state['config']['warm_start']['gait'] == gaits.load()[TASK]
+    assert state['warm_start']['gait'] == gaits.load()[TASK]
     log_stds[step] = checkpoints.load_ppo(path, device='cpu').policy.log_std
   # The update at step 64 trained the critic alone; the one at 128, both.
   assert torch.all(log_stds[64] == -2.0)
