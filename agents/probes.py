@@ -14,6 +14,7 @@ Action sources (`SOURCES`):
 """
 
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -21,9 +22,11 @@ import numpy as np
 from dexdlo_suite import gym_env
 from dexdlo_suite.tasks import observations
 
+from . import common
 from . import episodes
 from . import experiments
 from . import gaits
+from . import metrics
 from . import ppo
 from . import vec_envs
 
@@ -184,6 +187,48 @@ def _ramp_until_slid(env, task, target, max_force, timestep):
   return math.nan
 
 
+COLUMNS = tuple(field.name for field in dataclasses.fields(ProbeResult))
+
+
+def run(task, readings, sources, episode_count, max_steps, seed=0,
+        output=None, slide_force_output=None, log=common.print_line):
+  """agents.probe: a `probe` of every reading and source, each a line and,
+  with `output`, a row of that CSV (rewritten after each); with
+  `slide_force_output` (a grab task), then each reading's `slide_force`,
+  a line and a row of that CSV each. What cannot be run (an unknown
+  reading or source, a slide force of another task) is a UsageError before
+  any episode. Returns the probes' rows."""
+  for flag, names, valid in (('readings', readings, reading_names()),
+                             ('sources', sources, SOURCES)):
+    unknown = [name for name in names if name not in valid]
+    if unknown:
+      raise common.UsageError(f'--{flag}: unknown {unknown}; valid: '
+                              f'{", ".join(valid)}.')
+  if slide_force_output and not task.startswith('grab'):
+    raise common.UsageError('--slide_force_output needs a grab task, got '
+                            f'--task={task}.')
+  rows = []
+  for reading in readings:
+    for source in sources:
+      result = dataclasses.asdict(probe(task, reading, source, episode_count,
+                                        max_steps, seed))
+      result['failures'] = json.dumps(result['failures'])
+      rows.append(result)
+      log(', '.join(f'{key}={value:.3g}' if isinstance(value, float)
+                    else f'{key}={value}' for key, value in result.items()))
+      if output:
+        metrics.write_csv(output, COLUMNS, rows)
+  if slide_force_output:
+    forces = []
+    for reading in readings:
+      force = slide_force(task, reading, seed=seed)
+      log(f'reading={reading}, slide_force_n={force:.3g}')
+      forces.append(dict(reading=reading, slide_force_n=force))
+    metrics.write_csv(slide_force_output, ('reading', 'slide_force_n'),
+                      forces)
+  return rows
+
+
 # The observations derived from the DLO (paper Table "Observation Space"):
 # what a closed-loop policy must read to act on where the DLO is.
 DLO_OBSERVATIONS = ('dlo_keypoint_positions', 'dlo_to_palm_vectors',
@@ -212,8 +257,7 @@ def closed_loop(policy_name, episode_count, initial_successes=1000, seed=0):
   policy = episodes.load_policy(policy_name)
   rates = []
   for freeze in (False, True):
-    env, *_ = episodes.policy_env(policy.config, policy.curriculum_state,
-                                  initial_successes)
+    env, *_ = episodes.policy_env(policy, initial_successes)
     mask = dlo_observation_mask(env)
     first = {}
 
@@ -232,3 +276,20 @@ def closed_loop(policy_name, episode_count, initial_successes=1000, seed=0):
     rates.append(float(np.mean([r['success'] for r in results])))
     env.close()
   return tuple(rates)
+
+
+CLOSED_LOOP_COLUMNS = ('policy', 'episodes', 'success_rate',
+                       'frozen_dlo_success_rate')
+
+
+def run_closed_loop(task, episode_count, seed, output, log=common.print_line):
+  """agents.probe --closed_loop_output: `closed_loop` of the shipped policy
+  of `task` at full randomization, a line and a one-row CSV."""
+  name = f'pretrained:{task}'
+  as_is, frozen = closed_loop(name, episode_count, seed=seed)
+  log(f'{name}: success {as_is:.2f} as it is, {frozen:.2f} with the DLO '
+      'observations frozen')
+  metrics.write_csv(output, CLOSED_LOOP_COLUMNS,
+                    [dict(policy=name, episodes=episode_count,
+                          success_rate=as_is, frozen_dlo_success_rate=frozen)])
+  return as_is, frozen

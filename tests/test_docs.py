@@ -7,17 +7,25 @@
   command) names a real make target, a real module or file, and, for the
   binaries in agents/, flags that the binary defines.
 
-Read from the files alone (no binary is imported: each defines its absl
-flags at import, and two of them collide in one process).
+Read from the files and the flag-free library modules (no binary is
+imported: each defines its absl flags at import, and two of them collide in
+one process). A binary's flags are its own DEFINE_* calls and those of the
+`agents/binaries.py` helpers it calls, `define_train_flags` giving one per
+`TrainConfig` field.
 """
 
+import ast
 import glob
+import importlib
 import importlib.util
 import os
 import re
 import shlex
+import typing
 
 import pytest
+
+from agents import configs
 
 _REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 _DOCUMENTS = ['README.md', 'BUILD_NOTES.md'] + sorted(
@@ -110,14 +118,71 @@ def _console_scripts():
   return dict(re.findall(r"'(dexdlo-\w+)': '(\w+)'", _read('setup.py')))
 
 
-def _module_flags(module):
-  """The flags `agents/<module>.py` defines (booleans also as --noname)."""
-  source = _read(os.path.join('agents', f'{module}.py'))
-  names = set(_ABSL_FLAGS)
+def _defined(source):
+  """The flags that absl DEFINE_* calls with literal names in `source`
+  define (booleans also as --noname)."""
+  names = set()
   for kind, name in re.findall(r"DEFINE_(\w+)\(\s*'(\w+)'", source):
     names.add(name)
     if kind in ('bool', 'boolean'):
       names.add(f'no{name}')
+  return names
+
+
+def _helper_flags():
+  """agents/binaries.py's `define_<x>` helpers -> the flags each defines
+  (`define_train_flags` aside: `_train_flags`)."""
+  tree = ast.parse(_read(os.path.join('agents', 'binaries.py')))
+  return {node.name: _defined(ast.unparse(node)) for node in tree.body
+          if isinstance(node, ast.FunctionDef)
+          and node.name.startswith('define_')
+          and node.name != 'define_train_flags'}
+
+
+def _train_flags(names=None):
+  """The flags `binaries.define_train_flags(names)` defines: one per
+  `TrainConfig` field in `names` (default: all), booleans also as --noname."""
+  hints = typing.get_type_hints(configs.TrainConfig)
+  flags = set()
+  for field in configs.fields():
+    if names is not None and field.name not in names:
+      continue
+    flags.add(field.name)
+    kind = hints[field.name]
+    if typing.get_origin(kind) is typing.Union:
+      kind = next(k for k in typing.get_args(kind) if k is not type(None))
+    if kind is bool:
+      flags.add(f'no{field.name}')
+  return flags
+
+
+def _train_flag_names_argument(call):
+  """The `names` of a `define_train_flags` call: a literal, or an
+  attribute of an agents module (`experiments.SWEEP_SETTINGS`)."""
+  for keyword in call.keywords:
+    if keyword.arg == 'names':
+      value = keyword.value
+      if isinstance(value, ast.Attribute):
+        module = importlib.import_module(f'agents.{value.value.id}')
+        return getattr(module, value.attr)
+      return ast.literal_eval(value)
+  return None
+
+
+def _module_flags(module):
+  """The flags `agents/<module>.py` defines: its own DEFINE_* calls and
+  those of the `binaries.define_*` helpers it calls."""
+  source = _read(os.path.join('agents', f'{module}.py'))
+  names = set(_ABSL_FLAGS) | _defined(source)
+  helpers = _helper_flags()
+  for node in ast.walk(ast.parse(source)):
+    if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+        and isinstance(node.func.value, ast.Name)
+        and node.func.value.id == 'binaries'):
+      if node.func.attr == 'define_train_flags':
+        names |= _train_flags(_train_flag_names_argument(node))
+      else:
+        names |= helpers.get(node.func.attr, set())
   return names
 
 

@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from agents import defaults
+from agents import configs
 from agents import ppo
 from dexdlo_suite import dlo
 from dexdlo_suite import geometry
@@ -91,9 +91,9 @@ PINS = {
                       'paper "Experiment Setup": 1500 steps'),
     'pull episode steps': (pull.EPISODE_STEPS, 3000,
                            'paper "Experiment Setup": 3000 steps'),
-    'training steps': (defaults.TOTAL_STEPS, 1_000_000,
+    'training steps': (configs.TOTAL_STEPS, 1_000_000,
                        'paper "Experiment Setup": 1e6 steps'),
-    'evaluation interval': (defaults.EVAL_EVERY, 10_000,
+    'evaluation interval': (configs.EVAL_EVERY, 10_000,
                             'paper "Experiment Setup": every 1e4 steps'),
     'radius': (dlo.RADIUS, 0.020, 'paper Table "DLO parameter": 20 mm'),
     'length': (dlo.LENGTH, 1.45, 'paper Table "DLO parameter": 1.45 m'),
