@@ -134,34 +134,29 @@ def _observation_ablation(*groups):
 
 
 # The readings of what the paper leaves open (dexdlo_suite.tasks.config
-# TaskConfig; docs/tasks.md "Definitions"), each against today's default:
-# name -> (label, config_overrides).
+# TaskConfig; docs/tasks.md "Readings where the paper is open"), each
+# against the default: name -> config_overrides.
 TASK_READINGS = {
-    'vertical': ('vertical disabled surface',
-                 dict(disabled_surface='vertical')),
-    'smooth': ('overlapping capsules', dict(dlo_capsules='overlapping')),
-    'contact': ("the hand's contact", dict(dlo_contact='hand')),
-    'joint_limit': ('0.4 rad from the joint angle',
-                    dict(target_limit='joint_angle')),
+    'vertical': dict(disabled_surface='vertical'),
+    'smooth': dict(dlo_capsules='overlapping'),
+    'contact': dict(dlo_contact='hand'),
+    'joint_limit': dict(target_limit='joint_angle'),
 }
 NORMALIZED = 'normalized'  # agents.train --normalize=observation_and_reward.
 
 
 def combination(*names):
   """The condition of readings `names` (of `TASK_READINGS`, and
-  `NORMALIZED`), named by them joined with '+' in the order given."""
-  overrides, labels = {}, []
+  `NORMALIZED`), named by them joined with '+' in the order given and
+  labelled by them joined with ' + '."""
+  overrides = {}
   for name in names:
     if name != NORMALIZED:
-      label, reading = TASK_READINGS[name]
-      overrides.update(reading)
-      labels.append(label)
+      overrides.update(TASK_READINGS[name])
   normalized = NORMALIZED in names
-  if normalized:
-    labels.append('VecNormalize (obs, reward)')
   kwargs = dict(config_overrides=overrides) if overrides else {}
   return _condition(
-      '+'.join(names), ', '.join(labels),
+      '+'.join(names), ' + '.join(names),
       train_settings=dict(normalize='observation_and_reward')
       if normalized else None, **kwargs)
 
@@ -498,6 +493,14 @@ def _seeds(count):
   return f'{count} seed{"" if count == 1 else "s"}'
 
 
+def _logs_column(logdir, column):
+  """Whether a trial's metrics log `column` (older runs lack the newer
+  columns)."""
+  rows = trial_metrics(logdir)
+  return bool(rows) and any(not math.isnan(r.get(column, math.nan))
+                            for r in rows)
+
+
 def plot_experiment(experiment, trials, root, output):
   """The experiment's figure in the paper's layout, the mean +- std over
   the seeds that logged each step (agents.curves):
@@ -507,7 +510,8 @@ def plot_experiment(experiment, trials, root, output):
     agents.plot draws one run;
   - several conditions (the ablations, Fig. 8): a row per task, (a) the
     success rate and (b) the mean reward, one line per condition, with a
-    legend.
+    legend, and (c) the controlled share of the training steps where the
+    trials log it.
 
   Trials without metrics yet are left out. Returns `output`."""
 
@@ -543,15 +547,19 @@ def plot_experiment(experiment, trials, root, output):
       axis.set_xlabel('environment steps')
       axis.set_title(f'({next(letters)}) {task} ({_seeds(len(runs))})')
   else:
-    figure = figure_lib.Figure(figsize=(11, 3.8 * len(tasks)))
-    axes = figure.subplots(len(tasks), 2, squeeze=False)
+    panels = [('eval_success_rate', 'success rate'),
+              ('train_mean_reward', 'mean episode reward')]
+    if any(_logs_column(t.logdir(root), 'train_controlled_share')
+           for t in trials):
+      panels.append(('train_controlled_share', 'controlled share'))
+    figure = figure_lib.Figure(figsize=(5.5 * len(panels), 3.8 * len(tasks)))
+    axes = figure.subplots(len(tasks), len(panels), squeeze=False)
     colors = matplotlib.colormaps['tab10'].colors
     for row, task in zip(axes, tasks):
-      for axis, column, label in (
-          (row[0], 'eval_success_rate', 'success rate'),
-          (row[1], 'train_mean_reward', 'mean episode reward')):
+      for axis, (column, label) in zip(row, panels):
         for index, condition in enumerate(conditions):
-          runs = logdirs(task, condition)
+          runs = [run for run in logdirs(task, condition)
+                  if _logs_column(run, column)]
           if runs:
             curves.draw_mean_std(
                 axis, *curves.aligned(runs, column, every_step=True),
@@ -560,7 +568,7 @@ def plot_experiment(experiment, trials, root, output):
         axis.set_xlabel('environment steps')
         axis.set_ylabel(label)
         axis.set_title(f'({next(letters)}) {task}: {label}')
-        if column == 'eval_success_rate':
+        if column in ('eval_success_rate', 'train_controlled_share'):
           axis.set_ylim(-0.02, 1.02)
         with warnings.catch_warnings():  # No run has metrics yet.
           warnings.simplefilter('ignore', UserWarning)

@@ -317,7 +317,7 @@ def test_from_scratch_trials_train_the_reading_and_normalization_they_name(
     # Each reading named sets its field, and nothing else is set.
     expected = {}
     for reading in readings:
-      expected.update(experiments.TASK_READINGS[reading][1])
+      expected.update(experiments.TASK_READINGS[reading])
     assert overrides == expected, name
     normalized = 'normalized' in name.split('+')
     assert config.normalize == ('observation_and_reward' if normalized
