@@ -27,12 +27,12 @@ class TaskConfig:
   # (the hand holds the DLO between thumb and index finger).
   success_needs_control: bool = False
   reward_weights: rewards.RewardWeights = rewards.PAPER_WEIGHTS
-  # Readings of what the paper leaves open (docs/tasks.md "Definitions"),
-  # each a name of the tuple below it.
-  disabled_surface: str = 'plane'  # geometry.DISABLED_SURFACES.
-  dlo_capsules: str = 'tip_to_tip'  # dlo.CAPSULE_LAYOUTS.
-  dlo_contact: str = 'mujoco_default'  # dlo.CONTACT_SETTINGS.
-  target_limit: str = 'previous_target'  # actions.TARGET_LIMITS.
+  # Readings where the paper is open (docs/tasks.md), each one of its
+  # `CHOICES`; the first of each is the default.
+  disabled_surface: str = geometry.DISABLED_SURFACES[0]
+  dlo_capsules: str = dlo.CAPSULE_LAYOUTS[0]
+  dlo_contact: str = dlo.CONTACT_SETTINGS[0]
+  target_limit: str = actions.TARGET_LIMITS[0]
 
 
 # The choices of TaskConfig's string fields that name a reading.
