@@ -52,10 +52,9 @@ class PretrainedPolicy:
   def __init__(self, weights, metadata):
     # The observation normalization of the run (agents.normalization),
     # when it had one.
-    self._normalization = (
-        (np.asarray(weights['obs_mean'], np.float64),
-         np.sqrt(np.asarray(weights['obs_var'], np.float64)
-                 + normalization.EPSILON))
+    self._normalize = normalization.normalizer(
+        dict(obs_mean=np.asarray(weights['obs_mean'], np.float64),
+             obs_var=np.asarray(weights['obs_var'], np.float64))
         if 'obs_mean' in weights else None)
     self._layers = [(np.asarray(weights[f'{name}.weight'], np.float32),
                      np.asarray(weights[f'{name}.bias'], np.float32))
@@ -67,11 +66,7 @@ class PretrainedPolicy:
     return self.metadata['task']
 
   def __call__(self, observation):
-    if self._normalization is not None:
-      mean, scale = self._normalization
-      observation = np.clip((observation - mean) / scale,
-                            -normalization.CLIP, normalization.CLIP)
-    hidden = np.asarray(observation, np.float32)
+    hidden = np.asarray(self._normalize(observation), np.float32)
     for weight, bias in self._layers[:-1]:
       hidden = np.maximum(hidden @ weight.T + bias, 0.0)
     weight, bias = self._layers[-1]

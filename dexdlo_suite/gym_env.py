@@ -110,7 +110,7 @@ class FrameStack:
     return self._frames.ravel().copy()
 
 
-# --- Curriculum state (the randomization issue's task state), optional. ---
+# --- Curriculum state (the success count that sets randomization), optional. ---
 
 
 def curriculum_state(task):

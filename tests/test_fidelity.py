@@ -46,8 +46,8 @@ MAX_IMPACT_DEPTH = 0.020  # m
 # Ours: how far a hand joint may go beyond its range under random actions.
 # Measured: 4.5 mrad; with the joint limits disabled 12.6 mrad.
 MAX_LIMIT_VIOLATION = 0.01  # rad
-MAX_REST_SPEED = 0.001  # m/s, keypoints of a DLO at rest in the hand (issue).
-MAX_PENETRATION = 0.002  # m, DLO contacts at rest (issue).
+MAX_REST_SPEED = 0.001  # m/s, keypoints of a DLO at rest in the hand (ours).
+MAX_PENETRATION = 0.002  # m, DLO contacts at rest (ours).
 # Ours: once the DLO has landed on the still hand, the system's mechanical
 # energy (MuJoCo's kinetic plus potential) may not rise by more than this in
 # a control step: a passive DLO on a still hand only loses energy. Measured:
