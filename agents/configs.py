@@ -103,6 +103,11 @@ class TrainConfig:
   ppo_learning_rate: typing.Optional[float] = _setting(
       None, doc='Deviation: PPO (Adam) learning rate; default: SB3\'s '
       '3e-4.', lower_bound=1e-12)
+  ppo_target_kl: typing.Optional[float] = _setting(
+      None, doc='Deviation: PPO target KL divergence (SB3 target_kl: an '
+      'iteration\'s epochs stop once the approximate KL between the policy '
+      'before and after exceeds 1.5 times it); default: SB3\'s None, no '
+      'limit.', lower_bound=1e-12)
   ppo_use_sde: bool = _setting(
       False, doc='Deviation: PPO with generalized state-dependent '
       'exploration (SB3 use_sde, noise resampled once per rollout) instead '
@@ -194,6 +199,7 @@ class TrainConfig:
 _PPO_KWARGS = {'ppo_n_steps': 'n_steps', 'ppo_batch_size': 'batch_size',
                'ppo_n_epochs': 'n_epochs',
                'ppo_learning_rate': 'learning_rate',
+               'ppo_target_kl': 'target_kl',
                'ppo_use_sde': 'use_sde'}
 # The warm start's fields -> their names in the nested `warm_start`.
 _WARM_START_KEYS = {'warm_start_episodes': 'episodes',

@@ -142,23 +142,32 @@ TASK_READINGS = {
     'contact': dict(dlo_contact='hand'),
     'joint_limit': dict(target_limit='joint_angle'),
 }
-NORMALIZED = 'normalized'  # agents.train --normalize=observation_and_reward.
+# Training settings a condition may add to the paper's: name -> fields of
+# configs.TrainConfig.
+TRAINING_SETTINGS = {
+    # SB3's VecNormalize on the observation and the reward.
+    'normalized': dict(normalize='observation_and_reward'),
+    # SB3's target_kl, ours: the paper's settings let one iteration move the
+    # policy by an approximate KL of 1-10 nats once it grasps
+    # (docs/results.md "From scratch: the study").
+    'target_kl': dict(ppo_target_kl=0.02),
+}
+NORMALIZED = 'normalized'
 
 
 def combination(*names):
-  """The condition of readings `names` (of `TASK_READINGS`, and
-  `NORMALIZED`), named by them joined with '+' in the order given and
-  labelled by them joined with ' + '."""
-  overrides = {}
+  """The condition of readings `names` (of `TASK_READINGS` and
+  `TRAINING_SETTINGS`), named by them joined with '+' in the order given
+  and labelled by them joined with ' + '."""
+  overrides, train_settings = {}, {}
   for name in names:
-    if name != NORMALIZED:
+    if name in TRAINING_SETTINGS:
+      train_settings.update(TRAINING_SETTINGS[name])
+    else:
       overrides.update(TASK_READINGS[name])
-  normalized = NORMALIZED in names
   kwargs = dict(config_overrides=overrides) if overrides else {}
-  return _condition(
-      '+'.join(names), ' + '.join(names),
-      train_settings=dict(normalize='observation_and_reward')
-      if normalized else None, **kwargs)
+  return _condition('+'.join(names), ' + '.join(names),
+                    train_settings=train_settings or None, **kwargs)
 
 
 def _registry(*experiments):
@@ -208,7 +217,9 @@ EXPERIMENTS = _registry(
          combination('vertical', 'smooth', 'joint_limit'),
          combination('vertical', 'smooth', 'joint_limit', NORMALIZED),
          combination(*TASK_READINGS), combination(*TASK_READINGS,
-                                                  NORMALIZED))),
+                                                  NORMALIZED),
+         combination('vertical', 'joint_limit', 'target_kl'),
+         combination('vertical', 'joint_limit', NORMALIZED, 'target_kl'))),
 )
 
 

@@ -32,6 +32,12 @@ METRICS_COLUMNS = (
     'train_controlled_share',
     'train_disabled_share',
     'train_mean_distance_moved_m',
+    # The PPO updates since the previous row, per update: SB3's approximate
+    # KL between the policy before and after (of its last epoch), its clip
+    # fraction, and its epochs (SB3: n_epochs, unless target_kl stopped it).
+    'ppo_approx_kl',
+    'ppo_clip_fraction',
+    'ppo_epochs',
     'eval_episodes',
     'eval_success_rate',
     'eval_mean_reward',
@@ -114,7 +120,15 @@ def write_csv(path, columns, rows):
 
 
 def append_metrics(path, row):
-  new = not os.path.exists(path)
+  """Appends `row` to the metrics CSV at `path`, first rewriting a file
+  whose header is not `METRICS_COLUMNS` (a run begun before a column was
+  added, then resumed) with the columns it lacks as NaN."""
+  if os.path.exists(path):
+    with open(path, newline='') as file:
+      header = next(csv.reader(file), None)
+    if header is not None and tuple(header) != METRICS_COLUMNS:
+      _rewrite_with_columns(path)
+  new = not os.path.exists(path) or os.path.getsize(path) == 0
   with open(path, 'a', newline='') as file:
     writer = csv.DictWriter(file, fieldnames=METRICS_COLUMNS)
     if new:
@@ -122,3 +136,17 @@ def append_metrics(path, row):
     writer.writerow({k: row.get(k, math.nan) for k in METRICS_COLUMNS})
     file.flush()
     os.fsync(file.fileno())
+
+
+def _rewrite_with_columns(path):
+  """Rewrites the CSV at `path` with `METRICS_COLUMNS`, atomically: a
+  column it lacks is NaN, a column that is no longer one is refused."""
+  with open(path, newline='') as file:
+    rows = list(csv.DictReader(file))
+  unknown = set(rows[0]) - set(METRICS_COLUMNS) if rows else set()
+  if unknown:
+    raise ValueError(f'{path} has columns that are not metrics columns: '
+                     f'{sorted(unknown)}.')
+  write_csv(path, METRICS_COLUMNS,
+            [{k: row.get(k, math.nan) for k in METRICS_COLUMNS}
+             for row in rows])

@@ -250,6 +250,8 @@ class Trainer:
               if c is not None]
     nan = float('nan')
     busy = timing['rollout'] + timing['update']
+    per_update = lambda key: (timing[key] / timing['updates']
+                              if timing['updates'] else nan)
     row = dict(
         step=step,
         train_episodes=len(ended),
@@ -265,6 +267,9 @@ class Trainer:
                               if timing['steps'] else nan),
         train_mean_distance_moved_m=(
             np.mean([e['moved'] for e in ended]) if ended else nan),
+        ppo_approx_kl=per_update('approx_kl'),
+        ppo_clip_fraction=per_update('clip_fraction'),
+        ppo_epochs=per_update('epochs'),
         eval_episodes=summary['episodes'],
         eval_success_rate=summary['success_rate'],
         eval_mean_reward=summary['mean_reward'],
@@ -325,9 +330,11 @@ class Trainer:
 
 def _new_timing():
   """What the callback counts between two metrics rows: seconds by phase,
-  training steps, and steps in the controlled and disabled states."""
+  training steps, steps in the controlled and disabled states, and the PPO
+  updates with the sums of their approximate KL, clip fraction and epochs."""
   return dict(rollout=0.0, update=0.0, eval=0.0, steps=0, controlled=0,
-              disabled=0)
+              disabled=0, updates=0, approx_kl=0.0, clip_fraction=0.0,
+              epochs=0)
 
 
 class TrainingCallback(callbacks.BaseCallback):
@@ -346,6 +353,7 @@ class TrainingCallback(callbacks.BaseCallback):
     self._rollout_end = None
     self._rollout_start = None
     self._steps_at_rollout_start = self.num_timesteps
+    self._updates_before = self.model._n_updates  # pylint: disable=protected-access
 
   def _set_threads(self, phase):
     """Rollouts run batch-1 inference beside the environment; updates run
@@ -364,9 +372,25 @@ class TrainingCallback(callbacks.BaseCallback):
       for key, value in self.model.logger.name_to_value.items():
         if key.startswith('train/'):
           self._trainer.writer.add_scalar(key, value, self.num_timesteps)
+      self._count_update()
     self._between_iterations(final=False)
     self._rollout_start = time.time()
     self._steps_at_rollout_start = self.num_timesteps
+
+  def _count_update(self):
+    """Adds the PPO update that just ended to the row's sums: SB3's
+    approximate KL and clip fraction of its last epoch, and its epochs
+    (fewer than n_epochs when --ppo_target_kl stopped it)."""
+    logged = self.model.logger.name_to_value
+    if 'train/approx_kl' not in logged:
+      return
+    timing = self._timing
+    timing['updates'] += 1
+    timing['approx_kl'] += logged['train/approx_kl']
+    timing['clip_fraction'] += logged['train/clip_fraction']
+    updates = self.model._n_updates  # pylint: disable=protected-access
+    timing['epochs'] += updates - self._updates_before
+    self._updates_before = updates
 
   def _on_step(self):
     timing, first = self._timing, self._first_distance
@@ -402,6 +426,7 @@ class TrainingCallback(callbacks.BaseCallback):
     if self._rollout_end is not None:
       self._timing['update'] += now - self._rollout_end
       self._trainer.wall_seconds += now - self._rollout_end
+      self._count_update()
     self._between_iterations(final=True)
 
   def _between_iterations(self, final):

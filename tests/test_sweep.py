@@ -299,30 +299,34 @@ def test_every_condition_builds_its_tasks():
       'no_palm+no_joint_velocities+nine_keypoints': 138}
 
 
-def test_from_scratch_trials_train_the_reading_and_normalization_they_name(
+def test_from_scratch_trials_train_the_reading_and_settings_they_name(
     tmp_path):
   experiment = experiments.get('from_scratch')
   assert experiment.tasks == ('grab_left', 'grab_right', 'pull')
   conditions = {c.name: c for c in experiment.conditions}
   assert list(conditions)[:2] == ['paper', 'normalized']
+  assert 'vertical+joint_limit+target_kl' in conditions
   settings = experiments.Settings(train=dict(total_steps=2048))
   for name, condition in conditions.items():
     trial = experiments.Trial('grab_left', condition, 0)
     config = experiments.train_config(trial, str(tmp_path), settings)
     command = experiments.train_command(config)
     overrides = config.task_kwargs.get('config_overrides', {})
-    readings = [r for r in name.split('+') if r != 'normalized']
-    if name == 'paper':
-      readings = []
+    parts = [] if name == 'paper' else name.split('+')
+    readings = [r for r in parts if r not in ('normalized', 'target_kl')]
     # Each reading named sets its field, and nothing else is set.
     expected = {}
     for reading in readings:
       expected.update(experiments.TASK_READINGS[reading])
     assert overrides == expected, name
-    normalized = 'normalized' in name.split('+')
+    normalized = 'normalized' in parts
     assert config.normalize == ('observation_and_reward' if normalized
                                 else 'none')
     assert ('--normalize=observation_and_reward' in command) == normalized
+    limited = 'target_kl' in parts
+    assert config.ppo_target_kl == (0.02 if limited else None), name
+    assert config.ppo_kwargs.get('target_kl') == (0.02 if limited else None)
+    assert ('--ppo_target_kl=0.02' in command) == limited, command
   # The readings' values are those the task accepts.
   env = suite.load('dexdlo', 'grab_left', task_kwargs=dict(
       conditions['vertical+smooth+contact+joint_limit'].task_kwargs))

@@ -195,6 +195,41 @@ def test_a_learning_rate_deviation_reaches_the_model_and_survives_resume(
   assert model.policy.optimizer.param_groups[0]['lr'] == pytest.approx(3e-5)
 
 
+def test_metrics_report_each_updates_kl_and_a_target_kl_stops_it(tmp_path):
+  epochs = {}
+  for name, extra in (('free', ()), ('limited', ('--ppo_target_kl=1e-9',))):
+    logdir = str(tmp_path / name)
+    result = _run('agents.train', *FAST, '--eval_episodes=0',
+                  '--ppo_n_epochs=3', f'--total_steps={2 * ROLLOUT}',
+                  f'--logdir={logdir}', *extra)
+    assert result.returncode == 0, result.stderr[-3000:]
+    rows = metrics.read_metrics(os.path.join(logdir, metrics.METRICS_CSV))
+    assert np.isnan(rows[0]['ppo_approx_kl'])  # Step 0: no update yet.
+    assert all(r['ppo_approx_kl'] > 0 for r in rows[1:])
+    assert all(0 <= r['ppo_clip_fraction'] <= 1 for r in rows[1:])
+    epochs[name] = [r['ppo_epochs'] for r in rows[1:]]
+  # Rows at ROLLOUT and 2 * ROLLOUT; the update after the last rollout ends
+  # the run and counts in its last row.
+  assert epochs['free'] == [3, 3]
+  # A KL limit no update can keep stops each after its first minibatch.
+  assert epochs['limited'] == [1, 1]
+
+
+def test_resuming_a_run_whose_metrics_lack_a_column_keeps_its_rows(tmp_path):
+  path = str(tmp_path / metrics.METRICS_CSV)
+  old_columns = [c for c in metrics.METRICS_COLUMNS if c != 'ppo_epochs']
+  metrics.write_csv(path, old_columns, [dict(step=0, train_episodes=0),
+                                        dict(step=10, train_episodes=2)])
+  metrics.append_metrics(path, dict(step=20, train_episodes=3, ppo_epochs=4))
+  rows = metrics.read_metrics(path)
+  assert [r['step'] for r in rows] == [0, 10, 20]
+  assert [r['train_episodes'] for r in rows] == [0, 2, 3]
+  assert np.isnan(rows[1]['ppo_epochs']) and rows[2]['ppo_epochs'] == 4
+  metrics.write_csv(path, ['step', 'bogus'], [dict(step=0, bogus=1)])
+  with pytest.raises(ValueError, match='bogus'):
+    metrics.append_metrics(path, dict(step=10))
+
+
 def test_a_run_records_its_command_and_commit(trained):
   logdir, _ = trained
   with open(os.path.join(logdir, metrics.INVOCATIONS_JSONL)) as file:
