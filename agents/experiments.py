@@ -145,12 +145,15 @@ TASK_READINGS = {
 # Training settings a condition may add to the paper's: name -> fields of
 # configs.TrainConfig.
 TRAINING_SETTINGS = {
-    # SB3's VecNormalize on the observation and the reward.
+    # SB3's VecNormalize on the observation and the reward, or on the
+    # observation alone.
     'normalized': dict(normalize='observation_and_reward'),
-    # SB3's target_kl, ours: the paper's settings let one iteration move the
-    # policy by an approximate KL of 1-10 nats once it grasps
+    'obs_normalized': dict(normalize='observation'),
+    # SB3's target_kl, ours: the paper's settings let one update move the
+    # policy by an approximate KL of 1-10 once it holds the DLO
     # (docs/results.md "From scratch: the study").
-    'target_kl': dict(ppo_target_kl=0.02),
+    'kl0.02': dict(ppo_target_kl=0.02),
+    'kl0.05': dict(ppo_target_kl=0.05),
 }
 NORMALIZED = 'normalized'
 
@@ -218,8 +221,12 @@ EXPERIMENTS = _registry(
          combination('vertical', 'smooth', 'joint_limit', NORMALIZED),
          combination(*TASK_READINGS), combination(*TASK_READINGS,
                                                   NORMALIZED),
-         combination('vertical', 'joint_limit', 'target_kl'),
-         combination('vertical', 'joint_limit', NORMALIZED, 'target_kl'))),
+         *(combination('vertical', 'joint_limit', *settings)
+           for settings in (('kl0.02',), ('normalized', 'kl0.02'),
+                            ('normalized', 'kl0.05'),
+                            ('obs_normalized', 'kl0.02'))),
+         combination('vertical', 'smooth', 'joint_limit', NORMALIZED,
+                     'kl0.02'))),
 )
 
 

@@ -305,7 +305,7 @@ def test_from_scratch_trials_train_the_reading_and_settings_they_name(
   assert experiment.tasks == ('grab_left', 'grab_right', 'pull')
   conditions = {c.name: c for c in experiment.conditions}
   assert list(conditions)[:2] == ['paper', 'normalized']
-  assert 'vertical+joint_limit+target_kl' in conditions
+  assert 'vertical+joint_limit+normalized+kl0.02' in conditions
   settings = experiments.Settings(train=dict(total_steps=2048))
   for name, condition in conditions.items():
     trial = experiments.Trial('grab_left', condition, 0)
@@ -313,20 +313,23 @@ def test_from_scratch_trials_train_the_reading_and_settings_they_name(
     command = experiments.train_command(config)
     overrides = config.task_kwargs.get('config_overrides', {})
     parts = [] if name == 'paper' else name.split('+')
-    readings = [r for r in parts if r not in ('normalized', 'target_kl')]
+    readings = [r for r in parts if r in experiments.TASK_READINGS]
+    assert len(readings) + sum(
+        p in experiments.TRAINING_SETTINGS for p in parts) == len(parts)
     # Each reading named sets its field, and nothing else is set.
     expected = {}
     for reading in readings:
       expected.update(experiments.TASK_READINGS[reading])
     assert overrides == expected, name
-    normalized = 'normalized' in parts
-    assert config.normalize == ('observation_and_reward' if normalized
-                                else 'none')
-    assert ('--normalize=observation_and_reward' in command) == normalized
-    limited = 'target_kl' in parts
-    assert config.ppo_target_kl == (0.02 if limited else None), name
-    assert config.ppo_kwargs.get('target_kl') == (0.02 if limited else None)
-    assert ('--ppo_target_kl=0.02' in command) == limited, command
+    normalize = ('observation_and_reward' if 'normalized' in parts else
+                 'observation' if 'obs_normalized' in parts else 'none')
+    assert config.normalize == normalize, name
+    assert (f'--normalize={normalize}' in command) == (normalize != 'none')
+    limit = (0.02 if 'kl0.02' in parts else 0.05 if 'kl0.05' in parts
+             else None)
+    assert config.ppo_target_kl == limit, name
+    assert config.ppo_kwargs.get('target_kl') == limit
+    assert (f'--ppo_target_kl={limit}' in command) == (limit is not None)
   # The readings' values are those the task accepts.
   env = suite.load('dexdlo', 'grab_left', task_kwargs=dict(
       conditions['vertical+smooth+contact+joint_limit'].task_kwargs))
