@@ -108,6 +108,10 @@ class TrainConfig:
       'iteration\'s epochs stop once the approximate KL between the policy '
       'before and after exceeds 1.5 times it); default: SB3\'s None, no '
       'limit.', lower_bound=1e-12)
+  ppo_log_std_init: typing.Optional[float] = _setting(
+      None, doc='Deviation: the initial log standard deviation of the '
+      'policy\'s Gaussian (SB3 policy log_std_init; -1: std 0.37 of the '
+      'action range\'s half-width); default: SB3\'s 0, std 1.')
   ppo_use_sde: bool = _setting(
       False, doc='Deviation: PPO with generalized state-dependent '
       'exploration (SB3 use_sde, noise resampled once per rollout) instead '
@@ -200,6 +204,7 @@ _PPO_KWARGS = {'ppo_n_steps': 'n_steps', 'ppo_batch_size': 'batch_size',
                'ppo_n_epochs': 'n_epochs',
                'ppo_learning_rate': 'learning_rate',
                'ppo_target_kl': 'target_kl',
+               'ppo_log_std_init': 'log_std_init',
                'ppo_use_sde': 'use_sde'}
 # The warm start's fields -> their names in the nested `warm_start`.
 _WARM_START_KEYS = {'warm_start_episodes': 'episodes',

@@ -154,6 +154,12 @@ TRAINING_SETTINGS = {
     # (docs/results.md "From scratch: the study").
     'kl0.02': dict(ppo_target_kl=0.02),
     'kl0.05': dict(ppo_target_kl=0.05),
+    # A third of SB3's learning rate (3e-4).
+    'lr1e-4': dict(ppo_learning_rate=1e-4),
+    # Exploration: SB3's state-dependent noise, or an initial std of 0.37
+    # instead of 1 (of the action range's half-width).
+    'sde': dict(ppo_use_sde=True),
+    'std0.37': dict(ppo_log_std_init=-1.0),
 }
 NORMALIZED = 'normalized'
 
@@ -224,7 +230,10 @@ EXPERIMENTS = _registry(
          *(combination('vertical', 'joint_limit', *settings)
            for settings in (('kl0.02',), ('normalized', 'kl0.02'),
                             ('normalized', 'kl0.05'),
-                            ('obs_normalized', 'kl0.02'))),
+                            ('obs_normalized', 'kl0.02'),
+                            ('normalized', 'lr1e-4'), ('lr1e-4',),
+                            ('sde',), ('normalized', 'sde'), ('std0.37',),
+                            ('normalized', 'std0.37'))),
          combination('vertical', 'smooth', 'joint_limit', NORMALIZED,
                      'kl0.02'))),
 )

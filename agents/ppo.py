@@ -131,8 +131,12 @@ def update_threads(requested):
   return requested or _cores()
 
 
-def make_ppo(env, seed, device='cpu', **ppo_kwargs):
+def make_ppo(env, seed, device='cpu', log_std_init=None, **ppo_kwargs):
   """The paper's PPO on `env`: SB3 defaults but for the MLP, plus whatever
-  deviations `ppo_kwargs` asks for (n_steps, batch_size, n_epochs, ...)."""
-  return PPO(env=env, seed=seed, device=device,
-             policy_kwargs=policy_kwargs(), **ppo_kwargs)
+  deviations `ppo_kwargs` asks for (n_steps, batch_size, n_epochs, ...) and
+  the policy's initial log-std `log_std_init` (None: SB3's 0)."""
+  kwargs = policy_kwargs()
+  if log_std_init is not None:
+    kwargs['log_std_init'] = log_std_init
+  return PPO(env=env, seed=seed, device=device, policy_kwargs=kwargs,
+             **ppo_kwargs)

@@ -330,6 +330,11 @@ def test_from_scratch_trials_train_the_reading_and_settings_they_name(
     assert config.ppo_target_kl == limit, name
     assert config.ppo_kwargs.get('target_kl') == limit
     assert (f'--ppo_target_kl={limit}' in command) == (limit is not None)
+    rate = 1e-4 if 'lr1e-4' in parts else None
+    assert config.ppo_learning_rate == rate, name
+    assert ('--ppo_learning_rate=0.0001' in command) == (rate is not None)
+    assert config.ppo_use_sde == ('sde' in parts), name
+    assert config.ppo_log_std_init == (-1.0 if 'std0.37' in parts else None)
   # The readings' values are those the task accepts.
   env = suite.load('dexdlo', 'grab_left', task_kwargs=dict(
       conditions['vertical+smooth+contact+joint_limit'].task_kwargs))
