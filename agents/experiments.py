@@ -402,6 +402,9 @@ SUMMARY_COLUMNS = (
     'train_controlled_share',
     'train_disabled_share',
     'train_mean_distance_moved_m',
+    # The PPO updates' mean approximate KL (metrics.csv's ppo_approx_kl,
+    # weighted by the steps each row covers).
+    'ppo_approx_kl',
     'wall_seconds',  # training and evaluation time (metrics.csv), resumes
                      # summed, the work a kill lost not counted.
     'error',  # failed: the exception (the traceback is in error.txt).
@@ -463,7 +466,8 @@ def _training_indicators(rows):
       train_controlled_share=total('train_controlled_share', 'step_weight'),
       train_disabled_share=total('train_disabled_share', 'step_weight'),
       train_mean_distance_moved_m=total('train_mean_distance_moved_m',
-                                        'train_episodes'))
+                                        'train_episodes'),
+      ppo_approx_kl=total('ppo_approx_kl', 'step_weight'))
 
 
 def write_summary(trials, root, settings, errors):

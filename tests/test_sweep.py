@@ -353,9 +353,11 @@ def test_the_summary_reports_what_explains_a_trials_outcome(tmp_path):
   nan = math.nan
   rows = [dict(step=0, train_episodes=0),
           dict(step=100, train_episodes=2, train_success_rate=0.5,
+               ppo_approx_kl=2.0,
                train_controlled_share=0.2, train_disabled_share=0.1,
                train_mean_distance_moved_m=0.1),
           dict(step=400, train_episodes=1, train_success_rate=1.0,
+               ppo_approx_kl=0.02,
                train_controlled_share=0.6, train_disabled_share=0.0,
                train_mean_distance_moved_m=0.4)]
   for row in rows:
@@ -366,5 +368,6 @@ def test_the_summary_reports_what_explains_a_trials_outcome(tmp_path):
   # Step-weighted shares: 100 steps at 0.2, 300 at 0.6.
   assert row['train_controlled_share'] == pytest.approx(0.5)
   assert row['train_disabled_share'] == pytest.approx(0.025)
+  assert row['ppo_approx_kl'] == pytest.approx((100 * 2.0 + 300 * 0.02) / 400)
   # Episode-weighted move: two at 0.1 m, one at 0.4 m.
   assert row['train_mean_distance_moved_m'] == pytest.approx(0.2)
