@@ -142,6 +142,12 @@ TASK_READINGS = {
     'contact': dict(dlo_contact='hand'),
     'joint_limit': dict(target_limit='joint_angle'),
 }
+# The action as the change of each joint target from the previous step's
+# (dexdlo_suite.tasks.actions ACTIONS): an exploration change, not a reading
+# of the paper's words ("clipping actions outside of the limit" makes its
+# actions targets), so neither the probes nor the all-readings conditions
+# take it: name -> config_overrides.
+ACTION_CHANGES = {'change': dict(action='target_change')}
 # Training settings a condition may add to the paper's: name -> fields of
 # configs.TrainConfig.
 TRAINING_SETTINGS = {
@@ -165,15 +171,15 @@ NORMALIZED = 'normalized'
 
 
 def combination(*names):
-  """The condition of readings `names` (of `TASK_READINGS` and
-  `TRAINING_SETTINGS`), named by them joined with '+' in the order given
+  """The condition of readings `names` (of `TASK_READINGS`,
+  `ACTION_CHANGES` and `TRAINING_SETTINGS`), named by them joined with '+' in the order given
   and labelled by them joined with ' + '."""
   overrides, train_settings = {}, {}
   for name in names:
     if name in TRAINING_SETTINGS:
       train_settings.update(TRAINING_SETTINGS[name])
     else:
-      overrides.update(TASK_READINGS[name])
+      overrides.update({**TASK_READINGS, **ACTION_CHANGES}[name])
   kwargs = dict(config_overrides=overrides) if overrides else {}
   return _condition('+'.join(names), ' + '.join(names),
                     train_settings=train_settings or None, **kwargs)
@@ -235,7 +241,10 @@ EXPERIMENTS = _registry(
                             ('sde',), ('normalized', 'sde'), ('std0.37',),
                             ('normalized', 'std0.37'))),
          combination('vertical', 'smooth', 'joint_limit', NORMALIZED,
-                     'kl0.02'))),
+                     'kl0.02'),
+         *(combination('vertical', *limit, 'change', *settings)
+           for limit in ((), ('joint_limit',))
+           for settings in ((), ('normalized', 'kl0.02'))))),
 )
 
 

@@ -52,6 +52,18 @@ def check_gait(task, path):
   return available[task]
 
 
+def check_plays_on(task):
+  """`task` (a composer task), or a ValueError when its action is not the
+  joint targets a gait is made of."""
+  action = task.config.action
+  if action != 'target':
+    raise ValueError(
+        f'A gait is a sequence of joint targets; this task\'s action is '
+        f'{action!r} (config_overrides action): play gaits on tasks whose '
+        f'action is \'target\'.')
+  return task
+
+
 def normalized_gait_action(gait, step, control_timestep):
   """The joint targets of `gait` at control step `step`, in the actuators'
   ranges normalised to [-1, 1] (the Gymnasium adapter's actions)."""
@@ -102,8 +114,8 @@ def parameters_from_gait(gait):
 
 def play(env, gait, max_steps=None):
   """One episode of `gait`: its return, steps, success and failure."""
+  task = check_plays_on(env.task)
   timestep = env.reset()
-  task = env.task
   episode_return, step = 0.0, 0
   while not timestep.last() and (max_steps is None or step < max_steps):
     timestep = env.step(gait_action(env.action_spec(), gait, step,

@@ -42,6 +42,7 @@ DEMONSTRATION_SEED_OFFSET = 20_000
 def demonstrations(env, gait, episodes, seed):
   """`episodes` episodes of `gait` on the Gymnasium environment `env`: the
   stacked observations, the normalised actions and how many succeeded."""
+  gaits.check_plays_on(env.unwrapped.dm_env.task)
   observations, actions, successes = [], [], 0
   control_timestep = env.unwrapped.dm_env.control_timestep()
   for episode in range(episodes):

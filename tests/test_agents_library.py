@@ -115,7 +115,9 @@ class _Reach:
   ends after 4 steps."""
 
   def __init__(self):
-    self.task = types.SimpleNamespace(success=False, failure_reason=None)
+    self.task = types.SimpleNamespace(
+        success=False, failure_reason=None,
+        config=types.SimpleNamespace(action='target'))
     self._spec = types.SimpleNamespace(minimum=-np.ones(20),
                                        maximum=np.ones(20), shape=(20,))
     self.actions = []
@@ -145,6 +147,15 @@ def test_a_gait_is_played_for_an_episode_or_max_steps():
   result = gaits.play(env, _gait(mean=0.1), max_steps=2)
   assert result['steps'] == 2 and result['episode_return'] == pytest.approx(
       -1.0)
+
+
+def test_a_gait_refuses_a_task_whose_action_is_a_target_change():
+  env = _Reach()
+  env.task.config.action = 'target_change'
+  with pytest.raises(ValueError, match="this task's action is "
+                     "'target_change'.*whose action is 'target'"):
+    gaits.play(env, _gait(mean=0.6))
+  assert env.actions == []
 
 
 def test_the_search_finds_a_better_gait_and_reports_its_result():

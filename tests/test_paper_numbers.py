@@ -144,10 +144,12 @@ PINS = {
     # The readings where the paper is open (docs/tasks.md), and the
     # Menagerie hand's contact class the 'hand' reading copies.
     'readings': ((geometry.DISABLED_SURFACES, dlo.CAPSULE_LAYOUTS,
-                  dlo.CONTACT_SETTINGS, actions.TARGET_LIMITS),
+                  dlo.CONTACT_SETTINGS, actions.TARGET_LIMITS,
+                  actions.ACTIONS),
                  (('plane', 'vertical'), ('tip_to_tip', 'overlapping'),
                   ('mujoco_default', 'hand'),
-                  ('previous_target', 'joint_angle')),
+                  ('previous_target', 'joint_angle'),
+                  ('target', 'target_change')),
                  'ours (docs/tasks.md "Readings"); the first is the default'),
     'hand solref': (dlo.HAND_SOLREF, (0.005, 1.0),
                     'Menagerie right_hand.xml class "plastic"'),
@@ -222,4 +224,4 @@ def test_each_readings_default_is_its_first_choice():
   assert {name: defaults_of[name] for name in config.CHOICES} == {
       name: choices[0] for name, choices in config.CHOICES.items()}
   assert set(config.CHOICES) == {'disabled_surface', 'dlo_capsules',
-                                 'dlo_contact', 'target_limit'}
+                                 'dlo_contact', 'target_limit', 'action'}

@@ -448,6 +448,28 @@ class TestActions:
       # The joints lag their targets: the two limits now differ.
       assert np.max(np.abs(actuators.ctrl - angle)) > 0.39
 
+  def test_a_target_change_action_moves_each_target_from_the_previous(self):
+    env = _load('grab_right', config_overrides=dict(action='target_change'))
+    env.reset()
+    spec = env.action_spec()
+    np.testing.assert_allclose(spec.maximum, 0.4)
+    np.testing.assert_allclose(spec.minimum, -0.4)
+    actuators = env.physics.bind(env.task.hand.actuators)
+    ctrl_range = env.physics.model.actuator_ctrlrange[
+        np.array(actuators.element_id)]
+    change = np.linspace(-0.4, 0.4, spec.shape[0])
+    targets = [actuators.ctrl.copy()]
+    for action in (change, change, np.zeros(spec.shape)):
+      env.step(action)
+      targets.append(actuators.ctrl.copy())
+    for before, after, action in zip(targets, targets[1:],
+                                     (change, change, 0 * change)):
+      np.testing.assert_allclose(
+          after, np.clip(before + action, ctrl_range[:, 0], ctrl_range[:, 1]))
+    # Zero holds the targets; two steps of a change add up.
+    np.testing.assert_allclose(targets[3], targets[2])
+    assert np.max(np.abs(targets[2] - targets[0])) > 0.5
+
   def test_an_unknown_reading_is_refused_with_the_valid_ones(self):
     with pytest.raises(ValueError, match=r"target_limit='angle' is not one "
                        r"of \['previous_target', 'joint_angle'\]"):

@@ -313,13 +313,15 @@ def test_from_scratch_trials_train_the_reading_and_settings_they_name(
     command = experiments.train_command(config)
     overrides = config.task_kwargs.get('config_overrides', {})
     parts = [] if name == 'paper' else name.split('+')
-    readings = [r for r in parts if r in experiments.TASK_READINGS]
+    task_overrides = {**experiments.TASK_READINGS,
+                      **experiments.ACTION_CHANGES}
+    readings = [r for r in parts if r in task_overrides]
     assert len(readings) + sum(
         p in experiments.TRAINING_SETTINGS for p in parts) == len(parts)
     # Each reading named sets its field, and nothing else is set.
     expected = {}
     for reading in readings:
-      expected.update(experiments.TASK_READINGS[reading])
+      expected.update(task_overrides[reading])
     assert overrides == expected, name
     normalize = ('observation_and_reward' if 'normalized' in parts else
                  'observation' if 'obs_normalized' in parts else 'none')
@@ -342,6 +344,10 @@ def test_from_scratch_trials_train_the_reading_and_settings_they_name(
   assert (config.disabled_surface, config.dlo_capsules, config.dlo_contact,
           config.target_limit) == ('vertical', 'overlapping', 'hand',
                                    'joint_angle')
+  env.close()
+  env = suite.load('dexdlo', 'grab_left', task_kwargs=dict(
+      conditions['vertical+change+normalized+kl0.02'].task_kwargs))
+  assert env.task.config.action == 'target_change'
   env.close()
 
 

@@ -282,7 +282,8 @@ class DLOGoalTask(composer.Task):
     self._dlo_geom_ids = np.array(bind(self._dlo.capsules).element_id)
     self._dlo_joint_ids = np.array(bind(self._dlo.joints).element_id)
     self._actuators = actions.Actuators(physics, self._hand,
-                                        self._config.target_limit)
+                                        self._config.target_limit,
+                                        self._config.action)
     self._measurement = measurement.Measurement(
         physics, self._hand, self._dlo, self._config.controlled_keypoint,
         self._observed_keypoints, self._config.disabled_surface)
@@ -375,17 +376,17 @@ class DLOGoalTask(composer.Task):
   # --- Stepping. ---
 
   def before_step(self, physics, action, random_state):
-    target = actions.validated(action, self._hand.actuator_names)
+    action = actions.validated(action, self._hand.actuator_names)
     # The warning counters before the step (`divergence.cause`).
     self._warning_bytes = divergence.warning_snapshot(
         self._data_views(physics))
     action_noise = (randomization.ACTION_NOISE_SIGMA
                     * self._randomizer.noise_fraction)
     if action_noise > 0:
-      target = target + random_state.normal(0.0, action_noise,
-                                            size=target.shape)
+      action = action + random_state.normal(0.0, action_noise,
+                                            size=action.shape)
     self._previous_target = self._actuators.send(
-        self._data_views(physics), target, self._previous_target)
+        self._data_views(physics), action, self._previous_target)
 
   def after_step(self, physics, random_state):
     previous, status = self._step_state, self._status

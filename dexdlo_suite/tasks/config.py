@@ -33,6 +33,7 @@ class TaskConfig:
   dlo_capsules: str = dlo.CAPSULE_LAYOUTS[0]
   dlo_contact: str = dlo.CONTACT_SETTINGS[0]
   target_limit: str = actions.TARGET_LIMITS[0]
+  action: str = actions.ACTIONS[0]
 
 
 # The choices of TaskConfig's string fields that name a reading.
@@ -41,6 +42,7 @@ CHOICES = {
     'dlo_capsules': dlo.CAPSULE_LAYOUTS,
     'dlo_contact': dlo.CONTACT_SETTINGS,
     'target_limit': actions.TARGET_LIMITS,
+    'action': actions.ACTIONS,
 }
 
 
