@@ -3,7 +3,8 @@ r"""Measures task readings before training (agents/probes.py).
   python -m agents.probe --task=grab_left --output=probe.csv
 
 For every reading (`--readings`: the task's defaults 'paper', each of
-agents/experiments.py's TASK_READINGS alone, and all of them 'readings')
+agents/experiments.py's TASK_READINGS alone, and all of them 'readings';
+or any of TASK_READINGS and ACTION_CHANGES joined with '+')
 and every action source (`--sources`: random, mid, gait, initial_policy),
 runs `--episodes` episodes of at most `--steps` control steps, and prints
 and writes one row each: the shares of steps in the controlled and disabled
@@ -24,7 +25,9 @@ from . import probes
 _TASK = binaries.define_train_flags(names=('task',))['task']
 _READINGS = flags.DEFINE_list(
     'readings', list(probes.reading_names()),
-    f'Readings to compare: any of {", ".join(probes.reading_names())}.')
+    'Readings to compare: paper, readings (all of TASK_READINGS), or names '
+    'of agents/experiments.py TASK_READINGS and ACTION_CHANGES joined with '
+    '+, e.g. vertical+joint_limit+change.')
 _SOURCES = flags.DEFINE_list(
     'sources', list(probes.SOURCES),
     f'Action sources: any of {", ".join(probes.SOURCES)}.')

@@ -38,19 +38,26 @@ ALL_READINGS = 'readings'
 
 
 def reading_names():
+  """The default `--readings`: the paper's, each of TASK_READINGS alone and
+  all of them together."""
   return (PAPER, *experiments.TASK_READINGS, ALL_READINGS)
 
 
 def reading_overrides(name):
-  """The `config_overrides` of reading `name` (`reading_names`)."""
-  if name not in reading_names():
-    raise ValueError(f'Unknown reading {name!r}; valid: '
-                     f'{", ".join(reading_names())}.')
-  names = (() if name == PAPER else tuple(experiments.TASK_READINGS)
-           if name == ALL_READINGS else (name,))
-  condition = experiments.combination(*names) if names else None
-  return (dict(condition.task_kwargs.get('config_overrides', {}))
-          if condition else {})
+  """The `config_overrides` of reading `name`: 'paper' (none), 'readings'
+  (every TASK_READINGS one), or names of TASK_READINGS and ACTION_CHANGES
+  joined with '+', e.g. 'vertical+joint_limit+change'."""
+  if name == PAPER:
+    return {}
+  parts = (tuple(experiments.TASK_READINGS) if name == ALL_READINGS
+           else tuple(name.split('+')))
+  known = (*experiments.TASK_READINGS, *experiments.ACTION_CHANGES)
+  if not set(parts) <= set(known):
+    raise ValueError(f'Unknown reading {name!r}; valid: {PAPER}, '
+                     f'{ALL_READINGS}, or any of {", ".join(known)} joined '
+                     'with +.')
+  return dict(experiments.combination(*parts).task_kwargs.get(
+      'config_overrides', {}))
 
 
 @dataclasses.dataclass
@@ -76,6 +83,7 @@ def _actor(env, seed, source, task):
   if source == 'mid':
     return lambda observation, step: np.zeros(size)
   if source == 'gait':
+    gaits.check_plays_on(env.dm_env.task)
     gait = gaits.check_gait(task, None)
     timestep = env.dm_env.control_timestep()
     return lambda observation, step: gaits.normalized_gait_action(
@@ -198,12 +206,15 @@ def run(task, readings, sources, episode_count, max_steps, seed=0,
   a line and a row of that CSV each. What cannot be run (an unknown
   reading or source, a slide force of another task) is a UsageError before
   any episode. Returns the probes' rows."""
-  for flag, names, valid in (('readings', readings, reading_names()),
-                             ('sources', sources, SOURCES)):
-    unknown = [name for name in names if name not in valid]
-    if unknown:
-      raise common.UsageError(f'--{flag}: unknown {unknown}; valid: '
-                              f'{", ".join(valid)}.')
+  for reading in readings:
+    try:
+      reading_overrides(reading)
+    except ValueError as error:
+      raise common.UsageError(f'--readings: {error}') from None
+  unknown = [name for name in sources if name not in SOURCES]
+  if unknown:
+    raise common.UsageError(f'--sources: unknown {unknown}; valid: '
+                            f'{", ".join(SOURCES)}.')
   if slide_force_output and not task.startswith('grab'):
     raise common.UsageError('--slide_force_output needs a grab task, got '
                             f'--task={task}.')

@@ -42,8 +42,11 @@ def test_readings_are_the_experiments_and_unknown_ones_are_refused():
   assert probes.reading_overrides('readings') == {
       'disabled_surface': 'vertical', 'dlo_capsules': 'overlapping',
       'dlo_contact': 'hand', 'target_limit': 'joint_angle'}
-  with pytest.raises(ValueError, match='Unknown reading'):
-    probes.reading_overrides('smoother')
+  assert probes.reading_overrides('vertical+change') == {
+      'disabled_surface': 'vertical', 'action': 'target_change'}
+  for unknown in ('smoother', 'vertical+smoother'):
+    with pytest.raises(ValueError, match='Unknown reading'):
+      probes.reading_overrides(unknown)
   with pytest.raises(ValueError, match='Unknown source'):
     probes.probe('grab_left', 'paper', 'noise', 1, 1)
 
