@@ -244,7 +244,7 @@ EXPERIMENTS = _registry(
                      'kl0.02'),
          *(combination('vertical', *limit, 'change', *settings)
            for limit in ((), ('joint_limit',))
-           for settings in ((), ('normalized', 'kl0.02'))))),
+           for settings in ((), ('kl0.02',), ('normalized', 'kl0.02'))))),
 )
 
 
