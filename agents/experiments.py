@@ -541,6 +541,12 @@ def _logs_column(logdir, column):
                             for r in rows)
 
 
+# What explains a trial's outcome, a panel each where a trial logs it.
+_INDICATOR_PANELS = (
+    ('train_controlled_share', 'controlled share'),
+    ('train_mean_distance_moved_m', 'X moved toward G per episode (m)'))
+
+
 def plot_experiment(experiment, trials, root, output):
   """The experiment's figure in the paper's layout, the mean +- std over
   the seeds that logged each step (agents.curves):
@@ -550,8 +556,9 @@ def plot_experiment(experiment, trials, root, output):
     agents.plot draws one run;
   - several conditions (the ablations, Fig. 8): a row per task, (a) the
     success rate and (b) the mean reward, one line per condition, with a
-    legend, and (c) the controlled share of the training steps where the
-    trials log it.
+    legend in (a), (c) the controlled share of the training steps and (d)
+    X's mean move toward G per training episode, where the trials log
+    them.
 
   Trials without metrics yet are left out. Returns `output`."""
 
@@ -588,13 +595,15 @@ def plot_experiment(experiment, trials, root, output):
       axis.set_title(f'({next(letters)}) {task} ({_seeds(len(runs))})')
   else:
     panels = [('eval_success_rate', 'success rate'),
-              ('train_mean_reward', 'mean episode reward')]
-    if any(_logs_column(t.logdir(root), 'train_controlled_share')
-           for t in trials):
-      panels.append(('train_controlled_share', 'controlled share'))
+              ('train_mean_reward', 'mean episode reward')] + [
+                  (column, label) for column, label in _INDICATOR_PANELS
+                  if any(_logs_column(t.logdir(root), column)
+                         for t in trials)]
     figure = figure_lib.Figure(figsize=(5.5 * len(panels), 3.8 * len(tasks)))
     axes = figure.subplots(len(tasks), len(panels), squeeze=False)
-    colors = matplotlib.colormaps['tab10'].colors
+    # tab20's ten dark colors, then their light pairs.
+    colors = (matplotlib.colormaps['tab20'].colors[0::2]
+              + matplotlib.colormaps['tab20'].colors[1::2])
     for row, task in zip(axes, tasks):
       for axis, (column, label) in zip(row, panels):
         for index, condition in enumerate(conditions):
@@ -610,9 +619,9 @@ def plot_experiment(experiment, trials, root, output):
         axis.set_title(f'({next(letters)}) {task}: {label}')
         if column in ('eval_success_rate', 'train_controlled_share'):
           axis.set_ylim(-0.02, 1.02)
-        with warnings.catch_warnings():  # No run has metrics yet.
-          warnings.simplefilter('ignore', UserWarning)
-          axis.legend(fontsize='small')
+      with warnings.catch_warnings():  # No run has metrics yet.
+        warnings.simplefilter('ignore', UserWarning)
+        row[0].legend(fontsize='small')
   width_inches = figure.get_size_inches()[0]
   figure.suptitle(textwrap.fill(f'{experiment.name}: {experiment.paper}',
                                 width=int(width_inches * 15)),
