@@ -172,8 +172,8 @@ NORMALIZED = 'normalized'
 
 def combination(*names):
   """The condition of readings `names` (of `TASK_READINGS`,
-  `ACTION_CHANGES` and `TRAINING_SETTINGS`), named by them joined with '+' in the order given
-  and labelled by them joined with ' + '."""
+  `ACTION_CHANGES` and `TRAINING_SETTINGS`), named by them joined with '+'
+  in the order given and labelled by them joined with ' + '."""
   overrides, train_settings = {}, {}
   for name in names:
     if name in TRAINING_SETTINGS:

@@ -3,12 +3,13 @@
 What an action is (`ACTIONS`): the joint targets themselves (`target`), or
 the change of each target from the one executed at the previous control
 step (`target_change`, in [-`MAX_TARGET_CHANGE`, `MAX_TARGET_CHANGE`]:
-zero holds the previous targets). Either way each target is clipped to its actuator's control range, then to within
-`MAX_TARGET_CHANGE` of a reference (`TARGET_LIMITS`): the target executed at
-the previous control step (at reset, the initial target), or the actuated
-joint angle now (the actuator's length: the joint's angle, or the sum of the
-two coupled joints' angles for a tendon-driven one), as the paper words it,
-"a joint angle change limit of 0.4 rad per timestep for each joint".
+zero holds the previous targets). Either way each target is clipped to its
+actuator's control range, then to within `MAX_TARGET_CHANGE` of a reference
+(`TARGET_LIMITS`): the target executed at the previous control step (at
+reset, the initial target), or the actuated joint angle now (the
+actuator's length: the joint's angle, or the sum of the two coupled joints'
+angles for a tendon-driven one), as the paper words it, "a joint angle
+change limit of 0.4 rad per timestep for each joint".
 """
 
 import math
@@ -65,7 +66,8 @@ def clipped(target, low, high, previous):
 
 class Actuators:
   """The hand's actuators in one compiled model: the action spec (their
-  control ranges, rad) and where their targets go in `ctrl`."""
+  control ranges, or +-`MAX_TARGET_CHANGE` for a target change; rad) and
+  where their targets go in `ctrl`."""
 
   def __init__(self, physics, hand, target_limit=TARGET_LIMITS[0],
                action=ACTIONS[0]):

@@ -33,10 +33,13 @@ class TaskConfig:
   dlo_capsules: str = dlo.CAPSULE_LAYOUTS[0]
   dlo_contact: str = dlo.CONTACT_SETTINGS[0]
   target_limit: str = actions.TARGET_LIMITS[0]
+  # What the action is: the paper's targets, or their change (not a
+  # reading: an exploration change, docs/tasks.md "The action as a target
+  # change").
   action: str = actions.ACTIONS[0]
 
 
-# The choices of TaskConfig's string fields that name a reading.
+# The choices of TaskConfig's string fields: the readings and the action.
 CHOICES = {
     'disabled_surface': geometry.DISABLED_SURFACES,
     'dlo_capsules': dlo.CAPSULE_LAYOUTS,
