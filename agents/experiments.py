@@ -148,6 +148,8 @@ TASK_READINGS = {
 # actions targets), so neither the probes nor the all-readings conditions
 # take it: name -> config_overrides.
 ACTION_CHANGES = {'change': dict(action='target_change')}
+# Every name that sets task kwargs: name -> config_overrides.
+TASK_OVERRIDES = types.MappingProxyType({**TASK_READINGS, **ACTION_CHANGES})
 # Training settings a condition may add to the paper's: name -> fields of
 # configs.TrainConfig.
 TRAINING_SETTINGS = {
@@ -156,8 +158,8 @@ TRAINING_SETTINGS = {
     'normalized': dict(normalize='observation_and_reward'),
     'obs_normalized': dict(normalize='observation'),
     # SB3's target_kl, ours: the paper's settings let one update move the
-    # policy by an approximate KL of 1-10 once it holds the DLO
-    # (docs/results.md "From scratch: the study").
+    # policy far once it holds the DLO (docs/results.md "From scratch: the
+    # study").
     'kl0.02': dict(ppo_target_kl=0.02),
     'kl0.05': dict(ppo_target_kl=0.05),
     # A third of SB3's learning rate (3e-4).
@@ -179,7 +181,7 @@ def combination(*names):
     if name in TRAINING_SETTINGS:
       train_settings.update(TRAINING_SETTINGS[name])
     else:
-      overrides.update({**TASK_READINGS, **ACTION_CHANGES}[name])
+      overrides.update(TASK_OVERRIDES[name])
   kwargs = dict(config_overrides=overrides) if overrides else {}
   return _condition('+'.join(names), ' + '.join(names),
                     train_settings=train_settings or None, **kwargs)

@@ -20,6 +20,7 @@ import numpy as np
 
 from dexdlo_suite import suite
 from dexdlo_suite.hands import shadow_hand_constants as hand_consts
+from dexdlo_suite.tasks import actions as task_actions
 
 from . import common
 
@@ -55,12 +56,12 @@ def check_gait(task, path):
 def check_plays_on(task):
   """`task` (a composer task), or a ValueError when its action is not the
   joint targets a gait is made of."""
-  action = task.config.action
-  if action != 'target':
+  action, targets = task.config.action, task_actions.ACTIONS[0]
+  if action != targets:
     raise ValueError(
         f'A gait is a sequence of joint targets; this task\'s action is '
         f'{action!r} (config_overrides action): play gaits on tasks whose '
-        f'action is \'target\'.')
+        f'action is {targets!r}.')
   return task
 
 

@@ -51,7 +51,7 @@ def reading_overrides(name):
     return {}
   parts = (tuple(experiments.TASK_READINGS) if name == ALL_READINGS
            else tuple(name.split('+')))
-  known = (*experiments.TASK_READINGS, *experiments.ACTION_CHANGES)
+  known = experiments.TASK_OVERRIDES
   if not set(parts) <= set(known):
     raise ValueError(f'Unknown reading {name!r}; valid: {PAPER}, '
                      f'{ALL_READINGS}, or any of {", ".join(known)} joined '

@@ -313,8 +313,7 @@ def test_from_scratch_trials_train_the_reading_and_settings_they_name(
     command = experiments.train_command(config)
     overrides = config.task_kwargs.get('config_overrides', {})
     parts = [] if name == 'paper' else name.split('+')
-    task_overrides = {**experiments.TASK_READINGS,
-                      **experiments.ACTION_CHANGES}
+    task_overrides = experiments.TASK_OVERRIDES
     readings = [r for r in parts if r in task_overrides]
     assert len(readings) + sum(
         p in experiments.TRAINING_SETTINGS for p in parts) == len(parts)
