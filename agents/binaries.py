@@ -176,7 +176,8 @@ def _define(field, kind, defaults, flag_values):
                                 **options)
   if kind is float:
     return flags.DEFINE_float(name, default, metadata['doc'],
-                              lower_bound=metadata['lower_bound'], **options)
+                              lower_bound=metadata['lower_bound'],
+                              upper_bound=metadata['upper_bound'], **options)
   if kind is str:
     return flags.DEFINE_string(name, default, metadata['doc'], **options)
   return flags.DEFINE(_JsonObjectParser(), name, default, metadata['doc'],

@@ -35,12 +35,13 @@ NORMALIZATIONS = ('none', 'observation', 'observation_and_reward')
 
 
 def _setting(default=dataclasses.MISSING, *, doc, execution=False,
-             lower_bound=None, choices=None):
+             lower_bound=None, upper_bound=None, choices=None):
   """A field of `TrainConfig`. `doc`: what it is (agents.train's help);
   `execution`: an execution setting, which a resumed run may change;
-  `lower_bound` and `choices`: the values its flag accepts."""
+  `lower_bound`, `upper_bound` and `choices`: the values its flag
+  accepts."""
   metadata = dict(doc=doc, execution=execution, lower_bound=lower_bound,
-                  choices=choices)
+                  upper_bound=upper_bound, choices=choices)
   if isinstance(default, dict):
     return dataclasses.field(default_factory=lambda: dict(default),
                              metadata=metadata)
@@ -116,6 +117,10 @@ class TrainConfig:
       False, doc='Deviation: PPO with generalized state-dependent '
       'exploration (SB3 use_sde, noise resampled once per rollout) instead '
       'of independent Gaussian noise at every step; default: SB3\'s False.')
+  ppo_gamma: typing.Optional[float] = _setting(
+      None, doc='Deviation: PPO\'s discount factor per control step '
+      '(10 ms): a reward 0.7 s ahead counts half at SB3\'s default 0.99, '
+      '1.4 s ahead at 0.995.', lower_bound=0.0, upper_bound=1.0)
   normalize: str = _setting(
       'none', doc='Deviation: normalize the observation, or the observation '
       'and the reward, with SB3\'s VecNormalize (running statistics, saved '
@@ -205,7 +210,7 @@ _PPO_KWARGS = {'ppo_n_steps': 'n_steps', 'ppo_batch_size': 'batch_size',
                'ppo_learning_rate': 'learning_rate',
                'ppo_target_kl': 'target_kl',
                'ppo_log_std_init': 'log_std_init',
-               'ppo_use_sde': 'use_sde'}
+               'ppo_use_sde': 'use_sde', 'ppo_gamma': 'gamma'}
 # The warm start's fields -> their names in the nested `warm_start`.
 _WARM_START_KEYS = {'warm_start_episodes': 'episodes',
                     'warm_start_epochs': 'epochs',

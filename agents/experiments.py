@@ -168,6 +168,9 @@ TRAINING_SETTINGS = {
     # instead of 1 (of the action range's half-width).
     'sde': dict(ppo_use_sde=True),
     'std0.37': dict(ppo_log_std_init=-1.0),
+    # A longer horizon: SB3's discount of 0.99 per 10 ms step halves a
+    # reward 0.7 s ahead; 0.995 halves it 1.4 s ahead.
+    'gamma0.995': dict(ppo_gamma=0.995),
 }
 NORMALIZED = 'normalized'
 
@@ -241,7 +244,7 @@ EXPERIMENTS = _registry(
                             ('obs_normalized', 'kl0.02'),
                             ('normalized', 'lr1e-4'), ('lr1e-4',),
                             ('sde',), ('normalized', 'sde'), ('std0.37',),
-                            ('normalized', 'std0.37'))),
+                            ('normalized', 'std0.37'), ('gamma0.995',))),
          combination('vertical', 'smooth', 'joint_limit', NORMALIZED,
                      'kl0.02'),
          *(combination('vertical', *limit, 'change', *settings)

@@ -89,7 +89,8 @@ def test_the_flags_of_a_config_train_it():
 def test_a_flag_refuses_a_value_outside_its_setting():
   for arguments in (['--task=bend', '--n_envs=0'],
                     ['--task=bend', '--normalize=rewards'],
-                    ['--task=bend', '--task_kwargs=[1]'], []):
+                    ['--task=bend', '--task_kwargs=[1]'],
+                    ['--task=bend', '--ppo_gamma=1.01'], []):
     with pytest.raises(flags.Error):
       _parse(arguments)
 
@@ -176,9 +177,9 @@ def test_config_json_is_the_config_and_an_older_one_reads_with_defaults(
 def test_an_unknown_setting_is_refused_with_the_known_ones(tmp_path):
   path = str(tmp_path / 'config.json')
   with open(path, 'w') as file:
-    json.dump(dict(task='bend', ppo_gamma=0.9), file)
+    json.dump(dict(task='bend', ppo_clip_range=0.1), file)
   with pytest.raises(ValueError, match=re.escape(
-      f'{path} has settings agents.train does not know: ppo_gamma (its '
+      f'{path} has settings agents.train does not know: ppo_clip_range (its '
       'settings: task, task_kwargs, total_steps, ')):
     configs.load(path)
 

@@ -336,6 +336,9 @@ def test_from_scratch_trials_train_the_reading_and_settings_they_name(
     assert ('--ppo_learning_rate=0.0001' in command) == (rate is not None)
     assert config.ppo_use_sde == ('sde' in parts), name
     assert config.ppo_log_std_init == (-1.0 if 'std0.37' in parts else None)
+    gamma = 0.995 if 'gamma0.995' in parts else None
+    assert config.ppo_gamma == gamma, name
+    assert config.ppo_kwargs.get('gamma') == gamma
   # The readings' values are those the task accepts.
   env = suite.load('dexdlo', 'grab_left', task_kwargs=dict(
       conditions['vertical+smooth+contact+joint_limit'].task_kwargs))

@@ -175,11 +175,11 @@ def test_evaluate_on_a_terminal_counts_episodes_and_video_frames(trained,
   assert 'video frames' in output and '4/4' in output
 
 
-def test_learning_rate_and_log_std_deviations_reach_the_model_and_resume(
+def test_learning_rate_log_std_and_gamma_deviations_reach_the_model_and_resume(
     tmp_path):
   logdir = str(tmp_path / 'run')
   args = (*FAST, '--eval_episodes=0', '--ppo_learning_rate=3e-5',
-          '--ppo_log_std_init=-1', f'--logdir={logdir}')
+          '--ppo_log_std_init=-1', '--ppo_gamma=0.995', f'--logdir={logdir}')
   result = _run('agents.train', *args, f'--total_steps={ROLLOUT}')
   assert result.returncode == 0, result.stderr[-3000:]
   result = _run('agents.train', *args, f'--total_steps={2 * ROLLOUT}',
@@ -192,6 +192,7 @@ def test_learning_rate_and_log_std_deviations_reach_the_model_and_resume(
   from stable_baselines3 import PPO  # pylint: disable=g-import-not-at-top
   model = PPO.load(path, device='cpu')
   assert model.learning_rate == 3e-5
+  assert model.gamma == 0.995
   assert model.policy.optimizer.param_groups[0]['lr'] == pytest.approx(3e-5)
   # The initial log-std, moved by two small updates only (SB3's is 0).
   assert state['config'].ppo_log_std_init == -1
