@@ -165,9 +165,13 @@ TRAINING_SETTINGS = {
     # A third of SB3's learning rate (3e-4).
     'lr1e-4': dict(ppo_learning_rate=1e-4),
     # Exploration: SB3's state-dependent noise, or an initial std of 0.37
-    # instead of 1 (of the action range's half-width).
+    # instead of 1 (of the action range's half-width). With the state-
+    # dependent noise the std is per feature of the actor's last layer, and
+    # an action's noise is that of its 128 features together: 0.14 brings
+    # it near the independent noise's 1.
     'sde': dict(ppo_use_sde=True),
     'std0.37': dict(ppo_log_std_init=-1.0),
+    'std0.14': dict(ppo_log_std_init=-2.0),
     # A longer horizon: SB3's discount of 0.99 per 10 ms step halves a
     # reward 0.7 s ahead; 0.995 halves it 1.4 s ahead.
     'gamma0.995': dict(ppo_gamma=0.995),
@@ -244,7 +248,8 @@ EXPERIMENTS = _registry(
                             ('obs_normalized', 'kl0.02'),
                             ('normalized', 'lr1e-4'), ('lr1e-4',),
                             ('sde',), ('normalized', 'sde'), ('std0.37',),
-                            ('normalized', 'std0.37'), ('gamma0.995',))),
+                            ('normalized', 'std0.37'), ('sde', 'std0.14'),
+                            ('gamma0.995',))),
          combination('vertical', 'smooth', 'joint_limit', NORMALIZED,
                      'kl0.02'),
          *(combination('vertical', *limit, 'change', *settings)

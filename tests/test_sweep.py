@@ -335,7 +335,9 @@ def test_from_scratch_trials_train_the_reading_and_settings_they_name(
     assert config.ppo_learning_rate == rate, name
     assert ('--ppo_learning_rate=0.0001' in command) == (rate is not None)
     assert config.ppo_use_sde == ('sde' in parts), name
-    assert config.ppo_log_std_init == (-1.0 if 'std0.37' in parts else None)
+    log_std = {'std0.37': -1.0, 'std0.14': -2.0}
+    assert config.ppo_log_std_init == next(
+        (log_std[p] for p in parts if p in log_std), None), name
     gamma = 0.995 if 'gamma0.995' in parts else None
     assert config.ppo_gamma == gamma, name
     assert config.ppo_kwargs.get('gamma') == gamma
