@@ -120,7 +120,7 @@ class Trainer:
     self.env = normalization.wrap(
         vec_envs.make_vec_env(factory, config.n_envs, config.seed,
                               pin_workers=config.pin_workers),
-        config.normalize, ppo.SB3_GAMMA)
+        config.normalize, config.ppo_kwargs.get('gamma', ppo.SB3_GAMMA))
     self.eval_env = factory()
     self.eval_seed = config.seed + EVAL_SEED_OFFSET
     self.eval_env_seeded = False

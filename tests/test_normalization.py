@@ -11,9 +11,11 @@ import pytest
 from stable_baselines3.common import vec_env
 
 from agents import checkpoints
+from agents import configs
 from agents import episodes
 from agents import normalization
 from agents import policies
+from agents import training
 from agents import vec_envs
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -135,3 +137,17 @@ def test_resume_continues_the_statistics_and_refuses_another_setting(
   assert result.returncode != 0
   assert ("normalize: checkpoint 'observation_and_reward', flags 'none'"
           in result.stderr)
+
+
+def test_the_reward_normalization_discounts_as_ppo_does(tmp_path):
+  config = configs.TrainConfig(
+      task='grab_right', normalize='observation_and_reward', ppo_gamma=0.995,
+      max_episode_steps=40, progress_bar=False, logdir=str(tmp_path))
+  trainer = training.Trainer(config, log=lambda line: None)
+  try:
+    # The running return that scales the reward discounts as PPO does.
+    assert trainer.env.gamma == trainer.model.gamma == 0.995
+  finally:
+    trainer.writer.close()
+    trainer.env.close()
+    trainer.eval_env.close()
