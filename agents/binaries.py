@@ -173,6 +173,7 @@ def _define(field, kind, defaults, flag_values):
   if kind is int:
     return flags.DEFINE_integer(name, default, metadata['doc'],
                                 lower_bound=metadata['lower_bound'],
+                                upper_bound=metadata['upper_bound'],
                                 **options)
   if kind is float:
     return flags.DEFINE_float(name, default, metadata['doc'],

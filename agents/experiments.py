@@ -167,13 +167,12 @@ TRAINING_SETTINGS = {
     # Exploration: SB3's state-dependent noise, or an initial std of 0.37
     # instead of 1 (of the action range's half-width). With the state-
     # dependent noise the std is per feature of the actor's last layer, and
-    # an action's noise is that of its 128 features together: 0.14 brings
+    # an action's noise is that of all its features together: 0.14 brings
     # it near the independent noise's 1.
     'sde': dict(ppo_use_sde=True),
     'std0.37': dict(ppo_log_std_init=-1.0),
     'std0.14': dict(ppo_log_std_init=-2.0),
-    # A longer horizon: SB3's discount of 0.99 per 10 ms step halves a
-    # reward 0.7 s ahead; 0.995 halves it 1.4 s ahead.
+    # A longer horizon than SB3's discount of 0.99 (--ppo_gamma's help).
     'gamma0.995': dict(ppo_gamma=0.995),
 }
 NORMALIZED = 'normalized'
