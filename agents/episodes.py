@@ -122,11 +122,12 @@ def policy_from_checkpoint(path, dm_env):
       checkpoints.load_training_state(path)))
 
 
-def checkpoint_predict(model, state):
-  """A checkpoint's deterministic policy: its observation normalization
-  (`agents.normalization`), then the actor's mean action."""
+def checkpoint_predict(model, state, sampled=False):
+  """A checkpoint's policy: its observation normalization
+  (`agents.normalization`), then the actor's mean action, or with `sampled`
+  an action drawn as in training (from torch's global generator)."""
   normalize = normalization.normalizer(state.get('normalization'))
-  return lambda o: model.predict(normalize(o), deterministic=True)[0]
+  return lambda o: model.predict(normalize(o), deterministic=not sampled)[0]
 
 
 class Policy(typing.NamedTuple):
@@ -144,15 +145,16 @@ class Policy(typing.NamedTuple):
   step: int
 
 
-def load_checkpoint_policy(path, torch_threads=None):
-  """A checkpoint zip's deterministic policy (its mean action), run with
-  `torch_threads` CPU threads (None or 0: one per core, the fastest for one
-  process alone; 1 when several share the cores)."""
+def load_checkpoint_policy(path, torch_threads=None, sampled=False):
+  """A checkpoint zip's deterministic policy (its mean action; with
+  `sampled`, its training distribution's draws), run with `torch_threads`
+  CPU threads (None or 0: one per core, the fastest for one process alone;
+  1 when several share the cores)."""
   torch.set_num_threads(ppo.rollout_threads(torch_threads, n_envs=1))
   state = checkpoints.load_training_state(path)
   model = checkpoints.load_ppo(path, device='cpu')
   config = state['config']
-  return Policy(checkpoint_predict(model, state), config.task,
+  return Policy(checkpoint_predict(model, state, sampled), config.task,
                 config.task_kwargs, config.max_episode_steps,
                 state['rng']['curricula'][0], path, state['step'])
 

@@ -7,8 +7,9 @@ r"""Evaluates trained DexDLO policies: success rate, reward, time to success.
 checkpoint), `--policy=pretrained:<task>` a shipped policy
 (`agents.policies`); repeat either for a table with one row each. Each
 checkpoint is run for `--episodes` deterministic episodes (the policy's mean
-action) on its task, with its training task kwargs; the environment's first
-reset is seeded with `--seed`, so the same flags give the same table.
+action; `--sampled`: its actions drawn as in training) on its task, with its
+training task kwargs; the environment's first reset is seeded with
+`--seed`, so the same flags give the same table.
 agents/evaluation.py says what the columns measure.
 
 Progress: a bar counts each checkpoint's episodes (and the video's frames)
@@ -48,6 +49,10 @@ _TORCH_THREADS = flags.DEFINE_integer(
     'per core, the fastest alone; 1 when several evaluations share the '
     'cores, whose threads otherwise wait on each other).',
     lower_bound=0)
+_SAMPLED = flags.DEFINE_bool(
+    'sampled', False, 'Draw each checkpoint\'s actions from its action '
+    'distribution, as training does (seeded with --seed), instead of '
+    'taking its mean: what the training curve\'s successes measure.')
 _VIDEO = flags.DEFINE_string(
     'video', None, 'Save a video of the first episode of the first '
     'checkpoint here (MP4), via dexdlo_suite.rendering.')
@@ -62,7 +67,7 @@ def main(argv):
       _CHECKPOINT.value or (), _POLICY.value or (), _EPISODES.value,
       _SEED.value, _OUTPUT.value, _INITIAL_SUCCESSES.value,
       _MAX_EPISODE_STEPS.value, _PROGRESS_BAR.value, _TORCH_THREADS.value,
-      _VIDEO.value)
+      _VIDEO.value, _SAMPLED.value)
 
 
 def run():

@@ -5,7 +5,10 @@ A policy is a checkpoint zip, a training log directory (its newest
 checkpoint) or a shipped policy, `pretrained:<task>` (`agents.policies`).
 Each runs `episodes` deterministic episodes (the policy's mean action) on
 its task, with its training task kwargs; the environment's first reset is
-seeded with `seed`, so the same arguments give the same table.
+seeded with `seed`, so the same arguments give the same table. A checkpoint
+can instead be run `sampled`, drawing its actions as training does (torch's
+generator seeded with `seed`): the training curve's successes are those of
+the sampled policy.
 
 Time to success = control steps until the success flag * 0.01 s, averaged
 over the successful episodes (the paper reports 1.9 s for grab right, 0.8 s
@@ -21,6 +24,7 @@ import json
 import os
 
 import numpy as np
+import torch
 
 from dexdlo_suite import gym_env
 from dexdlo_suite import rendering
@@ -56,12 +60,16 @@ def _evaluate(policy, episodes, seed, initial_successes, max_episode_steps,
 
 def evaluate_checkpoint(path, episodes, seed, initial_successes=None,
                         max_episode_steps=None, progress_bar=False,
-                        torch_threads=None):
-  """Runs one checkpoint; returns its summary dict (JSON-ready), the policy
+                        torch_threads=None, sampled=False):
+  """Runs one checkpoint, its mean action or with `sampled` its draws (torch
+  seeded with `seed`); returns its summary dict (JSON-ready), the policy
   and the task kwargs the episodes ran with."""
-  policy = episodes_lib.load_checkpoint_policy(path, torch_threads)
+  policy = episodes_lib.load_checkpoint_policy(path, torch_threads, sampled)
+  if sampled:
+    torch.manual_seed(seed)
   summary, task_kwargs = _evaluate(policy, episodes, seed, initial_successes,
                                    max_episode_steps, progress_bar)
+  summary['actions'] = 'sampled' if sampled else 'mean'
   return summary, policy, task_kwargs
 
 
@@ -73,6 +81,7 @@ def evaluate_pretrained(name, episodes, seed, initial_successes=None,
   policy = episodes_lib.load_pretrained_policy(name)
   summary, task_kwargs = _evaluate(policy, episodes, seed, initial_successes,
                                    max_episode_steps, progress_bar)
+  summary['actions'] = 'mean'
   return summary, policy, task_kwargs
 
 
@@ -115,15 +124,20 @@ def format_table(summaries):
 
 def evaluate(checkpoint_paths=(), shipped=(), episodes=10, seed=0,
              output=None, initial_successes=None, max_episode_steps=None,
-             progress_bar=False, torch_threads=None, video=None):
+             progress_bar=False, torch_threads=None, video=None,
+             sampled=False):
   """agents.evaluate: runs the checkpoints (zips or log directories), then
   the shipped policies (`pretrained:<task>`), prints the table and writes
-  `output` (JSON); `video`: the first one's first episode as an MP4. Every
-  path and name is checked before the first episode. Returns the
+  `output` (JSON); `video`: the first one's first episode as an MP4;
+  `sampled`: the checkpoints draw their actions (`evaluate_checkpoint`).
+  Every path and name is checked before the first episode. Returns the
   summaries."""
   if not checkpoint_paths and not shipped:
     raise common.UsageError('give --checkpoint (a checkpoint or training log '
                             'directory) or --policy=pretrained:<task>.')
+  if sampled and shipped:
+    raise common.UsageError('--sampled: a shipped policy keeps only its mean '
+                            'action; sample a --checkpoint instead.')
   if output:  # Before the episodes, which can take hours.
     common.make_output_dir(os.path.dirname(os.path.abspath(output)),
                            '--output')
@@ -132,7 +146,8 @@ def evaluate(checkpoint_paths=(), shipped=(), episodes=10, seed=0,
     path = checkpoints.resolve_checkpoint(path)
     checkpoints.load_training_state(path)
     runs.append((functools.partial(evaluate_checkpoint,
-                                   torch_threads=torch_threads), path))
+                                   torch_threads=torch_threads,
+                                   sampled=sampled), path))
   for name in shipped:
     if not name.startswith(policies.PREFIX):
       raise policies.UnknownPolicyError(

@@ -145,6 +145,37 @@ def test_evaluate_reads_a_checkpoint_and_writes_json(trained, tmp_path):
   assert outputs[0] == outputs[1]  # Deterministic policy, seeded env.
 
 
+def test_evaluate_sampled_draws_seeded_actions(trained, tmp_path):
+  """--sampled runs the training distribution's draws: the same seed gives
+  the same episodes, another seed and the mean action other ones."""
+  logdir, _ = trained
+
+  def per_episode(*flags):
+    output = str(tmp_path / 'eval.json')
+    result = _run('agents.evaluate', f'--checkpoint={logdir}',
+                  '--episodes=2', '--max_episode_steps=25',
+                  f'--output={output}', *flags)
+    assert result.returncode == 0, result.stderr[-3000:]
+    with open(output) as file:
+      (summary,) = json.load(file)['results']
+    return summary['actions'], [e['reward'] for e in summary['per_episode']]
+
+  sampled = per_episode('--sampled')
+  assert sampled[0] == 'sampled'
+  assert per_episode('--sampled') == sampled
+  assert per_episode('--sampled', '--seed=1')[1] != sampled[1]
+  mean = per_episode()
+  assert mean[0] == 'mean' and mean[1] != sampled[1]
+
+
+def test_evaluate_refuses_to_sample_a_shipped_policy():
+  result = _run('agents.evaluate', '--policy=pretrained:grab_right',
+                '--sampled', '--episodes=1')
+  assert result.returncode != 0
+  assert '--sampled: a shipped policy keeps only its mean' in result.stderr
+  assert 'Traceback' not in result.stderr
+
+
 def test_a_checkpoint_policy_runs_on_the_threads_asked_for(trained):
   import torch  # pylint: disable=g-import-not-at-top
   logdir, _ = trained
