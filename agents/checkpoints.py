@@ -7,7 +7,8 @@ extra entry, `dexdlo_training_state.pkl`, with what SB3 does not save: the
 step counter, the training configuration (`configs.TrainConfig.to_dict`),
 RNG states (python, numpy, torch, action space, every environment's
 composer random state), the tasks' curriculum states, the observation
-normalization's statistics and what a warm start cloned. A checkpoint is
+normalization's statistics, what a warm start cloned and what the metrics
+row being gathered has counted since the last row. A checkpoint is
 written to `<name>.tmp`, flushed to disk and renamed (`os.replace`, atomic
 on POSIX), so a kill at any moment leaves every earlier checkpoint intact.
 """

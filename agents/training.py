@@ -128,6 +128,10 @@ class Trainer:
     found = checkpoints.list_checkpoints(self.logdir)
     self.state = None
     self.warm_start_record = None
+    # What the metrics row being gathered has counted (TrainingCallback):
+    # saved in each checkpoint, so that a resumed run's next row covers the
+    # steps and episodes since the previous row, not since the resume.
+    self.window = None
     purge_step = None
     if found and not config.resume:
       raise common.UsageError(
@@ -189,6 +193,7 @@ class Trainer:
     normalization.restore(self.env, state.get('normalization'))
     self.state = state
     self.warm_start_record = state.get('warm_start')
+    self.window = state.get('window')
     self.last_row_step = state['last_row_step']
     self.last_checkpoint_step = state['step']
     self.wall_seconds = state['wall_seconds']
@@ -295,13 +300,15 @@ class Trainer:
       self.on_row(row)
     return row
 
-  def checkpoint(self, step):
+  def checkpoint(self, step, window=None):
+    """Writes the checkpoint of `step`; `window`: what the callback has
+    counted toward the next metrics row (`TrainingCallback.window`)."""
     state = dict(format=checkpoints.CHECKPOINT_FORMAT, step=step,
                  config=self.config.to_dict(),
                  last_row_step=self.last_row_step,
                  wall_seconds=self.wall_seconds, rng=self._rng_state(),
                  normalization=normalization.state(self.env),
-                 warm_start=self.warm_start_record)
+                 warm_start=self.warm_start_record, window=window)
     path = checkpoints.save_checkpoint(
         self.model, state, self.logdir, step,
         keep=self.config.keep_checkpoints)
@@ -347,8 +354,10 @@ class TrainingCallback(callbacks.BaseCallback):
     self._trainer = trainer
 
   def _on_training_start(self):
-    self._episodes = []
-    self._timing = _new_timing()
+    # A resumed run goes on with the row its checkpoint was gathering.
+    window = self._trainer.window or {}
+    self._episodes = [dict(e) for e in window.get('episodes', ())]
+    self._timing = dict(window.get('timing') or _new_timing())
     self._first_distance = [None] * self._trainer.config.n_envs
     self._rollout_end = None
     self._rollout_start = None
@@ -441,4 +450,10 @@ class TrainingCallback(callbacks.BaseCallback):
     every = trainer.config.checkpoint_every
     last = trainer.last_checkpoint_step
     if step > last and (step // every > last // every or final):
-      trainer.checkpoint(step)
+      trainer.checkpoint(step, self.window())
+
+  def window(self):
+    """What has been counted toward the next metrics row: the training
+    episodes ended since the last row and the `_new_timing` counts."""
+    return dict(episodes=[dict(e) for e in self._episodes],
+                timing=dict(self._timing))

@@ -6,6 +6,7 @@ deviation flags) so the file stays within a few minutes on 2 cores.
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -117,6 +118,36 @@ def test_resume_after_kill_continues_the_step_count(tmp_path):
   assert again.returncode == 0, again.stderr[-3000:]
   assert 'already at step' in again.stdout
   assert _steps(logdir) == list(range(0, total + 1, ROLLOUT))
+
+
+def test_a_resumed_run_keeps_the_row_it_was_gathering(tmp_path):
+  """A checkpoint between two metrics rows carries what the next row has
+  counted: resumed from it, the row equals the uninterrupted run's (32-step
+  episodes end on rollout boundaries, and nothing is randomized below 10
+  successes, so the resumed episodes are the same)."""
+  logdir = str(tmp_path / 'whole')
+  args = (*FAST, '--max_episode_steps=32', f'--eval_every={2 * ROLLOUT}',
+          '--eval_episodes=0', f'--total_steps={4 * ROLLOUT}')
+  result = _run('agents.train', *args, f'--logdir={logdir}')
+  assert result.returncode == 0, result.stderr[-3000:]
+  resumed = str(tmp_path / 'resumed')
+  shutil.copytree(logdir, resumed)
+  os.remove(checkpoints.checkpoint_path(resumed, 4 * ROLLOUT))
+  state = checkpoints.load_training_state(
+      checkpoints.checkpoint_path(resumed, 3 * ROLLOUT))
+  assert len(state['window']['episodes']) == ROLLOUT // 32
+  assert state['window']['timing']['steps'] == ROLLOUT
+  result = _run('agents.train', *args, f'--logdir={resumed}', '--resume')
+  assert result.returncode == 0, result.stderr[-3000:]
+  assert f'from step {3 * ROLLOUT}' in result.stdout
+  rows = [metrics.read_metrics(os.path.join(d, metrics.METRICS_CSV))[-1]
+          for d in (logdir, resumed)]
+  assert [r['step'] for r in rows] == [4 * ROLLOUT] * 2
+  assert rows[0]['train_episodes'] == 2 * ROLLOUT // 32
+  for column in ('train_episodes', 'train_mean_reward',
+                 'train_controlled_share', 'train_disabled_share',
+                 'train_mean_distance_moved_m', 'ppo_approx_kl'):
+    assert np.isclose(rows[1][column], rows[0][column]), column
 
 
 def test_evaluate_reads_a_checkpoint_and_writes_json(trained, tmp_path):
