@@ -128,10 +128,6 @@ class Trainer:
     found = checkpoints.list_checkpoints(self.logdir)
     self.state = None
     self.warm_start_record = None
-    # What the metrics row being gathered has counted (TrainingCallback):
-    # saved in each checkpoint, so that a resumed run's next row covers the
-    # steps and episodes since the previous row, not since the resume.
-    self.window = None
     purge_step = None
     if found and not config.resume:
       raise common.UsageError(
@@ -193,7 +189,6 @@ class Trainer:
     normalization.restore(self.env, state.get('normalization'))
     self.state = state
     self.warm_start_record = state.get('warm_start')
-    self.window = state.get('window')
     self.last_row_step = state['last_row_step']
     self.last_checkpoint_step = state['step']
     self.wall_seconds = state['wall_seconds']
@@ -302,7 +297,8 @@ class Trainer:
 
   def checkpoint(self, step, window=None):
     """Writes the checkpoint of `step`; `window`: what the callback has
-    counted toward the next metrics row (`TrainingCallback.window`)."""
+    counted toward the next metrics row (the training episodes ended since
+    the last row and the `_new_timing` counts)."""
     state = dict(format=checkpoints.CHECKPOINT_FORMAT, step=step,
                  config=self.config.to_dict(),
                  last_row_step=self.last_row_step,
@@ -354,9 +350,11 @@ class TrainingCallback(callbacks.BaseCallback):
     self._trainer = trainer
 
   def _on_training_start(self):
-    # A resumed run goes on with the row its checkpoint was gathering.
-    window = self._trainer.window or {}
-    self._episodes = [dict(e) for e in window.get('episodes', ())]
+    # A resumed run goes on with the row its checkpoint was gathering, so
+    # that the row covers the steps since the previous row, not since the
+    # resume.
+    window = (self._trainer.state or {}).get('window') or {}
+    self._episodes = list(window.get('episodes', ()))
     self._timing = dict(window.get('timing') or _new_timing())
     self._first_distance = [None] * self._trainer.config.n_envs
     self._rollout_end = None
@@ -450,10 +448,5 @@ class TrainingCallback(callbacks.BaseCallback):
     every = trainer.config.checkpoint_every
     last = trainer.last_checkpoint_step
     if step > last and (step // every > last // every or final):
-      trainer.checkpoint(step, self.window())
-
-  def window(self):
-    """What has been counted toward the next metrics row: the training
-    episodes ended since the last row and the `_new_timing` counts."""
-    return dict(episodes=[dict(e) for e in self._episodes],
-                timing=dict(self._timing))
+      trainer.checkpoint(step, dict(episodes=self._episodes,
+                                    timing=self._timing))
