@@ -117,6 +117,12 @@ class TrainConfig:
       False, doc='Deviation: PPO with generalized state-dependent '
       'exploration (SB3 use_sde, noise resampled once per rollout) instead '
       'of independent Gaussian noise at every step; default: SB3\'s False.')
+  ppo_noise_color: typing.Optional[float] = _setting(
+      None, doc='Deviation: colored exploration noise, its power spectral '
+      'density along the steps falling as 1/f^color (0: white, 1: pink, '
+      '2: red; agents.ppo.colored_noise), each step\'s draw still the '
+      'policy\'s Gaussian; default: SB3\'s independent noise at every step.',
+      lower_bound=0.0, upper_bound=2.0)
   ppo_gamma: typing.Optional[float] = _setting(
       None, doc='Deviation: PPO\'s discount factor per control step '
       '(10 ms): a reward 0.7 s ahead counts half at SB3\'s default 0.99, '
@@ -210,7 +216,8 @@ _PPO_KWARGS = {'ppo_n_steps': 'n_steps', 'ppo_batch_size': 'batch_size',
                'ppo_learning_rate': 'learning_rate',
                'ppo_target_kl': 'target_kl',
                'ppo_log_std_init': 'log_std_init',
-               'ppo_use_sde': 'use_sde', 'ppo_gamma': 'gamma'}
+               'ppo_use_sde': 'use_sde', 'ppo_noise_color': 'noise_color',
+               'ppo_gamma': 'gamma'}
 # The warm start's fields -> their names in the nested `warm_start`.
 _WARM_START_KEYS = {'warm_start_episodes': 'episodes',
                     'warm_start_epochs': 'epochs',

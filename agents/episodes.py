@@ -122,11 +122,14 @@ def policy_from_checkpoint(path, dm_env):
       checkpoints.load_training_state(path)))
 
 
-def checkpoint_predict(model, state, sampled=False):
+def checkpoint_predict(model, state, sampled=False, seed=None):
   """A checkpoint's policy: its observation normalization
   (`agents.normalization`), then the actor's mean action, or with `sampled`
-  an action drawn as in training (from torch's global generator)."""
+  an action drawn as in training (from torch's global generator, or from
+  colored noise seeded with `seed` where the run's noise was colored)."""
   normalize = normalization.normalizer(state.get('normalization'))
+  if sampled and model.noise_color is not None:
+    model.policy.noise = model.colored_noise(1, seed)
   return lambda o: model.predict(normalize(o), deterministic=not sampled)[0]
 
 
@@ -145,16 +148,18 @@ class Policy(typing.NamedTuple):
   step: int
 
 
-def load_checkpoint_policy(path, torch_threads=None, sampled=False):
+def load_checkpoint_policy(path, torch_threads=None, sampled=False,
+                           seed=None):
   """A checkpoint zip's deterministic policy (its mean action; with
-  `sampled`, its training distribution's draws), run with `torch_threads`
+  `sampled`, its training distribution's draws, colored noise seeded with
+  `seed`), run with `torch_threads`
   CPU threads (None or 0: one per core, the fastest for one process alone;
   1 when several share the cores)."""
   torch.set_num_threads(ppo.rollout_threads(torch_threads, n_envs=1))
   state = checkpoints.load_training_state(path)
   model = checkpoints.load_ppo(path, device='cpu')
   config = state['config']
-  return Policy(checkpoint_predict(model, state, sampled), config.task,
+  return Policy(checkpoint_predict(model, state, sampled, seed), config.task,
                 config.task_kwargs, config.max_episode_steps,
                 state['rng']['curricula'][0], path, state['step'])
 

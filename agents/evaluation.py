@@ -64,7 +64,8 @@ def evaluate_checkpoint(path, episodes, seed, initial_successes=None,
   """Runs one checkpoint, its mean action or with `sampled` its draws (torch
   seeded with `seed`); returns its summary dict (JSON-ready), the policy
   and the task kwargs the episodes ran with."""
-  policy = episodes_lib.load_checkpoint_policy(path, torch_threads, sampled)
+  policy = episodes_lib.load_checkpoint_policy(path, torch_threads, sampled,
+                                               seed)
   if sampled:
     torch.manual_seed(seed)
   summary, task_kwargs = _evaluate(policy, episodes, seed, initial_successes,

@@ -172,6 +172,13 @@ TRAINING_SETTINGS = {
     'sde': dict(ppo_use_sde=True),
     'std0.37': dict(ppo_log_std_init=-1.0),
     'std0.14': dict(ppo_log_std_init=-2.0),
+    # Colored exploration noise (--ppo_noise_color's help): the grabs' gaits
+    # cycle the thumb and index finger at about 4 Hz, which independent
+    # draws at 100 Hz leave to the actuators and the 0.4 rad limit to
+    # filter. 0.5: what Hollenstein et al. (2024) found best for PPO; 1:
+    # pink, Eberhard et al. (2023).
+    'colored0.5': dict(ppo_noise_color=0.5),
+    'pink': dict(ppo_noise_color=1.0),
     # A longer horizon than SB3's discount of 0.99 (--ppo_gamma's help).
     'gamma0.995': dict(ppo_gamma=0.995),
 }
@@ -248,7 +255,9 @@ EXPERIMENTS = _registry(
                             ('normalized', 'lr1e-4'), ('lr1e-4',),
                             ('sde',), ('normalized', 'sde'), ('std0.37',),
                             ('normalized', 'std0.37'), ('sde', 'std0.14'),
-                            ('gamma0.995',))),
+                            ('gamma0.995',), ('colored0.5',), ('pink',),
+                            ('normalized', 'colored0.5'),
+                            ('normalized', 'pink'))),
          combination('vertical', 'smooth', 'joint_limit', NORMALIZED,
                      'kl0.02'),
          *(combination('vertical', *limit, 'change', *settings)

@@ -25,6 +25,13 @@ the 2-core build machine they were a third of a training run's time:
 
 BUILD_NOTES.md "Training time" has what each of these buys.
 
+With `noise_color` (a deviation; default None, SB3's independent noise) the
+rollout's exploration noise is colored: each action component's standard
+normal draw comes from a sequence whose power spectral density falls as
+1/f^noise_color along the steps (`colored_noise`), still N(0, 1) at every
+step, so that the action's marginal distribution and its log-probability
+are SB3's; only successive draws are correlated.
+
 Load checkpoints written by this module with `PPO.load` from here (plain
 `stable_baselines3.PPO.load` restores a model that predicts correctly but
 cannot collect a rollout, and says so).
@@ -55,22 +62,98 @@ def policy_kwargs():
               optimizer_kwargs=dict(eps=SB3_ADAM_EPS, fused=True))
 
 
+def colored_noise(beta, shape, length, rng):
+  """Gaussian noise of `shape` x `length` steps whose power spectral density
+  along the steps is proportional to 1/f^beta (0: white, 1: pink, 2: red),
+  every element N(0, 1) exactly; `rng` a numpy Generator.
+
+  Timmer and Koenig's construction: each frequency's complex amplitude is
+  Gaussian with standard deviation f^(-beta/2) (the zero frequency takes
+  the lowest one's, 1/length), the inverse real FFT gives a stationary
+  sequence, and dividing by its exact standard deviation gives unit
+  variance. beta=0 gives independent N(0, 1) draws.
+  """
+  frequencies = np.fft.rfftfreq(length)
+  frequencies[0] = 1.0 / length
+  scale = frequencies ** (-beta / 2.0)
+  size = (*shape, len(frequencies))
+  real = rng.standard_normal(size) * scale
+  imaginary = rng.standard_normal(size) * scale
+  # The zero frequency, and the Nyquist one of an even length, are real:
+  # a real part of twice the variance gives them a complex one's power.
+  real_only = [0] + ([length // 2] if length % 2 == 0 else [])
+  imaginary[..., real_only] = 0.0
+  real[..., real_only] *= np.sqrt(2.0)
+  noise = np.fft.irfft(real + 1j * imaginary, n=length)
+  # Each step is a linear combination of the amplitudes: its variance is
+  # the sum of their contributions, (2 s_k)^2 per complex frequency and
+  # 2 s_k^2 per real one, over length^2.
+  weights = np.full(len(frequencies), 4.0)
+  weights[real_only] = 2.0
+  return noise * length / np.sqrt(np.sum(weights * scale ** 2))
+
+
+class ColoredNoise:
+  """Draws of `colored_noise(beta, shape, length)` one step at a time: a
+  new sequence every `length` steps, from a numpy Generator seeded with
+  `seed`. `state`/`set_state` save and restore where it is."""
+
+  def __init__(self, beta, shape, length, seed):
+    self.beta, self.shape, self.length = beta, tuple(shape), length
+    self.rng = np.random.default_rng(seed)
+    self.sequence = None
+    self.index = length
+
+  def __call__(self):
+    if self.index >= self.length:
+      self.sequence = colored_noise(self.beta, self.shape, self.length,
+                                    self.rng)
+      self.index = 0
+    self.index += 1
+    return self.sequence[..., self.index - 1]
+
+  def state(self):
+    return dict(rng=self.rng.bit_generator.state, sequence=self.sequence,
+                index=self.index)
+
+  def set_state(self, state):
+    self.rng.bit_generator.state = state['rng']
+    self.sequence, self.index = state['sequence'], state['index']
+
+
 class DeferredValuePolicy(policies.ActorCriticPolicy):
   """SB3's MlpPolicy whose rollout `forward` leaves the values to the buffer.
 
   `forward` returns NaN values (so that a value nobody filled in cannot go
-  unnoticed); training (`evaluate_actions`), `predict` and `predict_values`
-  are SB3's own.
+  unnoticed); training (`evaluate_actions`) and `predict_values` are SB3's
+  own. `noise`: None (SB3's draws) or a `ColoredNoise` of one row per
+  environment, which `forward` and a non-deterministic `predict` draw from.
   """
+
+  noise = None
+
+  def _actions(self, distribution, deterministic):
+    if deterministic or self.noise is None:
+      return distribution.get_actions(deterministic=deterministic)
+    gaussian = distribution.distribution
+    draw = torch.as_tensor(self.noise(), dtype=gaussian.mean.dtype,
+                           device=gaussian.mean.device)
+    if draw.shape != gaussian.mean.shape:
+      raise ValueError(f'Colored noise of shape {tuple(draw.shape)} for '
+                       f'actions of shape {tuple(gaussian.mean.shape)}.')
+    return gaussian.mean + gaussian.stddev * draw
 
   def forward(self, obs, deterministic=False):
     distribution = self.get_distribution(obs)
-    actions = distribution.get_actions(deterministic=deterministic)
+    actions = self._actions(distribution, deterministic)
     log_prob = distribution.log_prob(actions)
     actions = actions.reshape((-1, *self.action_space.shape))
     values = torch.full((actions.shape[0], 1), float('nan'),
                         device=actions.device)
     return actions, values, log_prob
+
+  def _predict(self, observation, deterministic=False):
+    return self._actions(self.get_distribution(observation), deterministic)
 
 
 class DeferredValueRolloutBuffer(buffers.RolloutBuffer):
@@ -98,14 +181,27 @@ class DeferredValueRolloutBuffer(buffers.RolloutBuffer):
 class PPO(stable_baselines3.PPO):
   """`stable_baselines3.PPO` with the deferred critic (see module doc)."""
 
-  def __init__(self, policy=DeferredValuePolicy, env=None, **kwargs):
+  def __init__(self, policy=DeferredValuePolicy, env=None, noise_color=None,
+               **kwargs):
     kwargs.setdefault('rollout_buffer_class', DeferredValueRolloutBuffer)
+    self.noise_color = noise_color
     super().__init__(policy, env, **kwargs)
 
   def _setup_model(self):
     super()._setup_model()
     if isinstance(self.rollout_buffer, DeferredValueRolloutBuffer):
       self.rollout_buffer.value_function = self.policy.predict_values
+    if getattr(self, 'noise_color', None) is not None:
+      if self.use_sde:
+        raise ValueError('noise_color and use_sde are two kinds of '
+                         'exploration noise; choose one.')
+      self.policy.noise = self.colored_noise(self.n_envs, self.seed)
+
+  def colored_noise(self, rows, seed):
+    """A `ColoredNoise` of this model's color for `rows` environments, a
+    sequence per rollout."""
+    return ColoredNoise(self.noise_color, (rows, *self.action_space.shape),
+                        self.n_steps, seed)
 
 
 def _cores():

@@ -63,6 +63,9 @@ def check(config):
   except RuntimeError as error:
     raise common.UsageError(f'--device={config.device!r} is not a torch '
                             f'device (e.g. auto, cpu, cuda): {error}') from None
+  if config.ppo_noise_color is not None and config.ppo_use_sde:
+    raise common.UsageError('--ppo_noise_color and --ppo_use_sde are two '
+                            'kinds of exploration noise; pass one.')
   if config.warm_start:
     warm_start_gait(config)
 
@@ -204,7 +207,9 @@ class Trainer:
         eval_env=self.eval_env.get_rng_state(),
         eval_env_seeded=self.eval_env_seeded,
         curricula=self.env.env_method('get_curriculum_state'),
-        eval_curriculum=self.eval_env.get_curriculum_state())
+        eval_curriculum=self.eval_env.get_curriculum_state(),
+        noise=(None if self.model.policy.noise is None
+               else self.model.policy.noise.state()))
 
   def _restore_rng(self, rng):
     random.setstate(rng['python'])
@@ -222,6 +227,8 @@ class Trainer:
     self.eval_env.set_rng_state(rng['eval_env'])
     self.eval_env.set_curriculum_state(rng['eval_curriculum'])
     self.eval_env_seeded = rng['eval_env_seeded']
+    if rng.get('noise') is not None:
+      self.model.policy.noise.set_state(rng['noise'])
 
   # --- Logging, evaluation, checkpoints. ---
 

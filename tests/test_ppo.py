@@ -138,3 +138,74 @@ def test_saved_model_loads_and_collects(tmp_path):
       env=env_util.make_vec_env(_Reach, n_envs=1, seed=1))
   with pytest.raises(RuntimeError, match='agents.ppo.PPO.load'):
     stock.learn(64, reset_num_timesteps=False)
+
+
+@pytest.mark.parametrize('beta', [0.0, 0.5, 1.0, 2.0])
+def test_colored_noise_has_unit_variance_and_its_spectral_slope(beta):
+  """Every step N(0, 1); the mean periodogram's log-log slope is -beta."""
+  length = 512
+  noise = ppo.colored_noise(beta, (400,), length, np.random.default_rng(0))
+  assert noise.shape == (400, length)
+  np.testing.assert_allclose(noise.var(axis=0).mean(), 1.0, atol=0.05)
+  power = np.mean(np.abs(np.fft.rfft(noise, axis=-1)) ** 2, axis=0)
+  frequencies = np.fft.rfftfreq(length)
+  band = slice(2, length // 2)
+  slope = np.polyfit(np.log(frequencies[band]), np.log(power[band]), 1)[0]
+  assert slope == pytest.approx(-beta, abs=0.1)
+  lag_1 = np.mean(noise[:, 1:] * noise[:, :-1])
+  assert (lag_1 < 0.05) if beta == 0 else (lag_1 > 0.3)
+
+
+def test_colored_noise_rollout_draws_the_policys_gaussian():
+  """With noise_color the rollout's actions are mean + std * the noise's
+  draws, their log-probabilities the Gaussian's, successive draws
+  correlated; resuming the noise from its state continues its sequence."""
+  kwargs = dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))
+  env = env_util.make_vec_env(_Reach, n_envs=2, seed=3)
+  model = ppo.PPO(env=env, seed=3, device='cpu', n_steps=N_STEPS,
+                  noise_color=1.0, policy_kwargs=kwargs)
+  noise = model.policy.noise
+  assert noise.shape == (2, 3) and noise.length == N_STEPS
+  expected = ppo.colored_noise(1.0, (2, 3), N_STEPS,
+                               np.random.default_rng(3))
+  observation = torch.zeros((2, 6))
+  distribution = model.policy.get_distribution(observation)
+  mean = distribution.distribution.mean.detach().numpy()
+  std = distribution.distribution.stddev.detach().numpy()
+  actions, _, log_prob = model.policy(observation)
+  np.testing.assert_allclose(actions.detach().numpy(),
+                             mean + std * expected[..., 0], rtol=1e-5)
+  np.testing.assert_allclose(
+      log_prob.detach().numpy(),
+      distribution.log_prob(actions).detach().numpy(), rtol=1e-6)
+  saved = noise.state()
+  following = np.stack([noise() for _ in range(N_STEPS + 5)])
+  np.testing.assert_allclose(following[:N_STEPS - 1],
+                             np.moveaxis(expected[..., 1:], -1, 0))
+  noise.set_state(saved)
+  np.testing.assert_array_equal(
+      np.stack([noise() for _ in range(N_STEPS + 5)]), following)
+  # Deterministic actions stay the mean, and SB3's noise is untouched
+  # without a color.
+  np.testing.assert_allclose(
+      model.policy._predict(observation, deterministic=True).detach().numpy(),
+      mean,
+      rtol=1e-6)
+  assert ppo.PPO(env=env, seed=3, n_steps=N_STEPS,
+                 policy_kwargs=kwargs).policy.noise is None
+
+
+def test_colored_noise_survives_save_and_load(tmp_path):
+  model = ppo.PPO(env=env_util.make_vec_env(_Reach, n_envs=1, seed=0),
+                  seed=0, n_steps=64, batch_size=32, n_epochs=1,
+                  noise_color=0.5,
+                  policy_kwargs=dict(net_arch=dict(pi=[16], vf=[16])))
+  model.learn(64)
+  model.save(tmp_path / 'model.zip')
+  loaded = ppo.PPO.load(tmp_path / 'model.zip',
+                        env=env_util.make_vec_env(_Reach, n_envs=1, seed=1))
+  assert loaded.noise_color == 0.5
+  assert loaded.policy.noise.beta == 0.5
+  with pytest.raises(ValueError, match='choose one'):
+    ppo.PPO(env=env_util.make_vec_env(_Reach, n_envs=1, seed=0), seed=0,
+            use_sde=True, noise_color=1.0)

@@ -17,8 +17,11 @@ import numpy as np
 import pytest
 
 from agents import checkpoints
+from agents import configs
 from agents import episodes
 from agents import metrics
+from agents import ppo
+from agents import training
 from agents import vec_envs
 from agents import curves
 import terminal
@@ -174,6 +177,26 @@ def test_evaluate_reads_a_checkpoint_and_writes_json(trained, tmp_path):
   assert np.isclose(summary['mean_reward'],
                     np.mean([e['reward'] for e in summary['per_episode']]))
   assert outputs[0] == outputs[1]  # Deterministic policy, seeded env.
+
+
+def test_colored_noise_resumes_where_it_was(tmp_path):
+  """A run with --ppo_noise_color checkpoints where its noise's sequence
+  is, and --resume continues from there, not from the seed."""
+  logdir = str(tmp_path / 'run')
+  args = (*FAST, '--ppo_noise_color=1', '--eval_episodes=0',
+          f'--logdir={logdir}')
+  result = _run('agents.train', *args, f'--total_steps={2 * ROLLOUT}')
+  assert result.returncode == 0, result.stderr[-3000:]
+  path = checkpoints.resolve_checkpoint(logdir)
+  saved = checkpoints.load_training_state(path)['rng']['noise']
+  config = configs.from_dict(dict(
+      checkpoints.load_training_state(path)['config'].to_dict(),
+      resume=True, total_steps=3 * ROLLOUT))
+  noise = training.Trainer(config, log=lambda line: None).model.policy.noise
+  assert noise.beta == 1.0 and noise.index == saved['index'] == ROLLOUT
+  assert noise.rng.bit_generator.state == saved['rng']
+  fresh = ppo.ColoredNoise(1.0, noise.shape, noise.length, seed=0)
+  assert fresh.rng.bit_generator.state != saved['rng']
 
 
 def test_evaluate_sampled_draws_seeded_actions(trained, tmp_path):
