@@ -199,7 +199,7 @@ class TrainConfig:
     """The PPO deviations asked for, as SB3's keyword arguments (only
     those; the others stay SB3's defaults)."""
     kwargs = {}
-    for field, name in _PPO_KWARGS.items():
+    for field, name in PPO_KWARGS.items():
       value = getattr(self, field)
       if value is not None and value is not False:
         kwargs[name] = value
@@ -211,7 +211,7 @@ class TrainConfig:
 
 
 # The fields of the PPO deviations -> SB3's keyword arguments.
-_PPO_KWARGS = {'ppo_n_steps': 'n_steps', 'ppo_batch_size': 'batch_size',
+PPO_KWARGS = {'ppo_n_steps': 'n_steps', 'ppo_batch_size': 'batch_size',
                'ppo_n_epochs': 'n_epochs',
                'ppo_learning_rate': 'learning_rate',
                'ppo_target_kl': 'target_kl',
@@ -251,7 +251,7 @@ def _flat(data):
   settings and the gait, whose file 'shipped' is the shipped one) as
   fields."""
   data = dict(data)
-  ppo_fields = {name: field for field, name in _PPO_KWARGS.items()}
+  ppo_fields = {name: field for field, name in PPO_KWARGS.items()}
   for key, value in dict(data.pop('ppo_kwargs', None) or {}).items():
     data[ppo_fields.get(key, f'ppo_kwargs.{key}')] = value
   warm_start = data.get('warm_start')

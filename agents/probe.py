@@ -5,7 +5,8 @@ r"""Measures task readings before training (agents/probes.py).
 For every reading (`--readings`: the task's defaults 'paper', each of
 agents/experiments.py's TASK_READINGS alone, and all of them 'readings';
 or any of TASK_READINGS and ACTION_CHANGES joined with '+')
-and every action source (`--sources`: random, mid, gait, initial_policy),
+and every action source (`--sources`: random, mid, gait, initial_policy,
+and initial_policy+<setting> for the settings that change its noise),
 runs `--episodes` episodes of at most `--steps` control steps, and prints
 and writes one row each: the shares of steps in the controlled and disabled
 states, the share of episodes that reach the controlled state and the
@@ -30,7 +31,9 @@ _READINGS = flags.DEFINE_list(
     '+, e.g. vertical+joint_limit+change.')
 _SOURCES = flags.DEFINE_list(
     'sources', list(probes.SOURCES),
-    f'Action sources: any of {", ".join(probes.SOURCES)}.')
+    f'Action sources: any of {", ".join(probes.SOURCES)}, or '
+    f'{probes.INITIAL_POLICY}+ one of {", ".join(probes.NOISE_SETTINGS)} '
+    '(the initial policy with that setting\'s noise).')
 _EPISODES = binaries.define_episodes(6, 'per reading and source')
 _STEPS = flags.DEFINE_integer('steps', 300, 'Control steps per episode at '
                               'most.', lower_bound=1)

@@ -10,7 +10,10 @@ Action sources (`SOURCES`):
   deterministic policy: its mean action is about 0, the middle of the range);
 - 'gait': the task's shipped hand gait (assets/gaits.json);
 - 'initial_policy': a new SB3 PPO actor of the paper's network, seeded,
-  sampling its actions as it does in the first rollout.
+  sampling its actions as it does in the first rollout;
+  'initial_policy+<setting>' the same with a training setting of
+  agents/experiments.py that changes the actor's noise (`NOISE_SETTINGS`:
+  its initial std or its color).
 """
 
 import dataclasses
@@ -23,6 +26,7 @@ from dexdlo_suite import gym_env
 from dexdlo_suite.tasks import observations
 
 from . import common
+from . import configs
 from . import episodes
 from . import experiments
 from . import gaits
@@ -31,6 +35,26 @@ from . import ppo
 from . import vec_envs
 
 SOURCES = ('random', 'mid', 'gait', 'initial_policy')
+INITIAL_POLICY = 'initial_policy'
+# The training settings that change the initial policy's draws: name ->
+# agents.ppo.make_ppo's keyword arguments.
+NOISE_SETTINGS = {
+    name: {configs.PPO_KWARGS[field]: value for field, value in fields.items()}
+    for name, fields in experiments.TRAINING_SETTINGS.items()
+    if set(fields) <= {'ppo_log_std_init', 'ppo_noise_color'}}
+
+
+def check_source(name):
+  """The make_ppo keyword arguments of an 'initial_policy[+<setting>]'
+  source, {} for the others; a UsageError for a name that is neither."""
+  base, _, setting = name.partition('+')
+  if base == INITIAL_POLICY and setting in NOISE_SETTINGS:
+    return dict(NOISE_SETTINGS[setting])
+  if name in SOURCES:
+    return {}
+  raise common.UsageError(
+      f'--sources: unknown {name!r}; valid: {", ".join(SOURCES)}, or '
+      f'{INITIAL_POLICY}+ one of {", ".join(NOISE_SETTINGS)}.')
 # The readings a probe compares: the task's defaults, each reading alone
 # (experiments.TASK_READINGS) and all of them.
 PAPER = 'paper'
@@ -88,8 +112,8 @@ def _actor(env, seed, source, task):
     timestep = env.dm_env.control_timestep()
     return lambda observation, step: gaits.normalized_gait_action(
         gait, step, timestep)
-  if source == 'initial_policy':
-    model = ppo.make_ppo(env, seed=seed)
+  if source.partition('+')[0] == INITIAL_POLICY:
+    model = ppo.make_ppo(env, seed=seed, **check_source(source))
     return lambda observation, step: model.predict(observation)[0]
   raise ValueError(f'Unknown source {source!r}; valid: {", ".join(SOURCES)}.')
 
@@ -211,10 +235,8 @@ def run(task, readings, sources, episode_count, max_steps, seed=0,
       reading_overrides(reading)
     except ValueError as error:
       raise common.UsageError(f'--readings: {error}') from None
-  unknown = [name for name in sources if name not in SOURCES]
-  if unknown:
-    raise common.UsageError(f'--sources: unknown {unknown}; valid: '
-                            f'{", ".join(SOURCES)}.')
+  for name in sources:
+    check_source(name)
   if slide_force_output and not task.startswith('grab'):
     raise common.UsageError('--slide_force_output needs a grab task, got '
                             f'--task={task}.')

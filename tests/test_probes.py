@@ -51,6 +51,23 @@ def test_readings_are_the_experiments_and_unknown_ones_are_refused():
     probes.probe('grab_left', 'paper', 'noise', 1, 1)
 
 
+def test_an_initial_policy_source_takes_a_noise_setting_only():
+  assert probes.check_source('initial_policy+pink') == {'noise_color': 1.0}
+  assert probes.check_source('initial_policy+std0.37') == {
+      'log_std_init': -1.0}
+  assert probes.check_source('gait') == {}
+  # VecNormalize and the learning rate are not the actor's noise.
+  for name in ('initial_policy+normalized', 'initial_policy+lr1e-4',
+               'pink'):
+    with pytest.raises(probes.common.UsageError, match='initial_policy\\+ '
+                       'one of std0.37, std0.14, colored0.5, pink'):
+      probes.check_source(name)
+  white, pink = (probes.probe('grab_left', 'vertical', source, 1, 40)
+                 for source in ('initial_policy', 'initial_policy+pink'))
+  assert (white.steps, white.mean_distance_moved_m) != (
+      pink.steps, pink.mean_distance_moved_m)
+
+
 def test_a_random_source_without_capture_reports_no_first_step():
   result = probes.probe('grab_left', 'paper', 'random', episode_count=1,
                         max_steps=30)
