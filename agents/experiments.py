@@ -257,7 +257,9 @@ EXPERIMENTS = _registry(
                             ('normalized', 'std0.37'), ('sde', 'std0.14'),
                             ('gamma0.995',), ('colored0.5',), ('pink',),
                             ('normalized', 'colored0.5'),
-                            ('normalized', 'pink'))),
+                            ('normalized', 'pink'),
+                            ('normalized', 'kl0.02', 'colored0.5'),
+                            ('normalized', 'kl0.02', 'pink'))),
          combination('vertical', 'smooth', 'joint_limit', NORMALIZED,
                      'kl0.02'),
          *(combination('vertical', *limit, 'change', *settings)
