@@ -133,6 +133,15 @@ class TrainConfig:
       'in the checkpoints and used by agents.evaluate, agents.render and '
       'the shipped policies); default: the paper\'s raw observation and '
       'reward.', choices=NORMALIZATIONS)
+  start_from: typing.Optional[str] = _setting(
+      None, doc='Deviation: start from a checkpoint of another run (a file, '
+      'or a log directory for its newest) instead of from scratch: its '
+      'policy, value function, optimizer state, normalization statistics, '
+      'RNG states, curriculum and step count, trained on with this run\'s '
+      'PPO update settings (UPDATE_SETTINGS: learning rate, target KL, '
+      'epochs, minibatch, rollout length, discount, noise color), which may '
+      'differ from the checkpoint\'s; every other setting must be its '
+      'own. Default: the paper\'s start from scratch.')
   warm_start: bool = _setting(
       False, doc='Deviation: start PPO from a hand gait instead of from '
       'scratch: clone the gait into the actor, then train the critic alone '
@@ -287,6 +296,12 @@ def load(path):
   """The TrainConfig of a `config.json` (as `from_dict` reads it)."""
   with open(path) as file:
     return from_dict(json.load(file), source=path)
+
+
+# What a run started from another's checkpoint (`start_from`) may change.
+UPDATE_SETTINGS = ('ppo_n_steps', 'ppo_batch_size', 'ppo_n_epochs',
+                   'ppo_learning_rate', 'ppo_target_kl', 'ppo_noise_color',
+                   'ppo_gamma')
 
 
 def differences(saved, current):

@@ -37,6 +37,7 @@ Load checkpoints written by this module with `PPO.load` from here (plain
 cannot collect a rollout, and says so).
 """
 
+import inspect
 import os
 
 import numpy as np
@@ -225,6 +226,14 @@ def rollout_threads(requested, n_envs):
 def update_threads(requested):
   """torch threads during the PPO update (0 or None: one per core)."""
   return requested or _cores()
+
+
+def sb3_default(name):
+  """The default of PPO's keyword argument `name` (SB3's; None for the
+  noise color, SB3's independent noise)."""
+  if name == 'noise_color':
+    return None
+  return inspect.signature(stable_baselines3.PPO).parameters[name].default
 
 
 def make_ppo(env, seed, device='cpu', log_std_init=None, **ppo_kwargs):

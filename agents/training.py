@@ -66,6 +66,9 @@ def check(config):
   if config.ppo_noise_color is not None and config.ppo_use_sde:
     raise common.UsageError('--ppo_noise_color and --ppo_use_sde are two '
                             'kinds of exploration noise; pass one.')
+  if config.warm_start and config.start_from:
+    raise common.UsageError('--warm_start and --start_from are two starts; '
+                            'pass one.')
   if config.warm_start:
     warm_start_gait(config)
 
@@ -137,6 +140,7 @@ class Trainer:
           f'{self.logdir!r} already has checkpoints (newest: '
           f'{found[-1][1]}); pass --resume to continue it or choose '
           f'another --logdir.')
+    start_step = 0
     if found:
       self._resume(found[-1][1])
     else:
@@ -144,18 +148,22 @@ class Trainer:
         log(f'No checkpoint in {self.logdir}; starting a new run.')
       if os.path.exists(self.metrics_path):
         os.remove(self.metrics_path)
-      self.model = ppo.make_ppo(self.env, seed=config.seed,
-                                device=config.device, **config.ppo_kwargs)
+      if config.start_from:
+        self._start_from(config.start_from)
+        start_step = self.model.num_timesteps
+      else:
+        self.model = ppo.make_ppo(self.env, seed=config.seed,
+                                  device=config.device, **config.ppo_kwargs)
       if config.warm_start:
         self._warm_start()
       self.last_row_step = None
-      self.last_checkpoint_step = 0
+      self.last_checkpoint_step = start_step
       self.wall_seconds = 0.0
     if self.state is not None:
       # TensorBoard drops events at or after this step from the killed run.
       purge_step = self.state['step'] + 1
     configs.save(config, os.path.join(self.logdir, metrics.CONFIG_JSON))
-    metrics.record_invocation(self.logdir, 0 if self.state is None
+    metrics.record_invocation(self.logdir, start_step if self.state is None
                               else self.state['step'], command=command)
     self.model.set_logger(sb3_logger.Logger(folder=None, output_formats=[]))
     self.writer = tensorboard.SummaryWriter(
@@ -198,6 +206,38 @@ class Trainer:
     metrics.truncate_metrics(self.metrics_path, state['step'])
     self.log(f'Resuming {self.logdir} from step {state["step"]} ({path}).')
 
+  def _start_from(self, path):
+    """The model, RNG states, curriculum and normalization of another
+    run's checkpoint, with this run's PPO update settings; its first
+    metrics row evaluates the checkpoint at its step."""
+    path = checkpoints.resolve_checkpoint(path)
+    state = checkpoints.load_training_state(path)
+    saved, config = state['config'], self.config
+    different = [f'{name}: checkpoint {old!r}, flags {new!r}'
+                 for name, old, new in configs.differences(saved, config)
+                 if name not in (*configs.UPDATE_SETTINGS, 'start_from',
+                                 'warm_start')]
+    if different:
+      raise common.UsageError(
+          f'--start_from: only the PPO update settings may differ from the '
+          f'checkpoint {path} ({", ".join(configs.UPDATE_SETTINGS)}); '
+          + '; '.join(different) + '.')
+    updates = {configs.PPO_KWARGS[name]: getattr(config, name)
+               for name in configs.UPDATE_SETTINGS}
+    # A setting left at None is SB3's default (ours for the noise color).
+    updates = {key: ppo.sb3_default(key) if value is None else value
+               for key, value in updates.items()}
+    self.model = checkpoints.load_ppo(path, env=self.env,
+                                      device=config.device, **updates)
+    self._restore_rng(state['rng'])
+    if saved.ppo_noise_color != config.ppo_noise_color and (
+        self.model.policy.noise is not None):
+      # Another color: a new sequence, not the checkpoint's.
+      self.model.policy.noise = self.model.colored_noise(config.n_envs,
+                                                         config.seed)
+    normalization.restore(self.env, state.get('normalization'))
+    self.log(f'Starting from {path} at step {state["step"]}.')
+
   def _rng_state(self):
     return dict(
         python=random.getstate(), numpy=np.random.get_state(),
@@ -227,7 +267,7 @@ class Trainer:
     self.eval_env.set_rng_state(rng['eval_env'])
     self.eval_env.set_curriculum_state(rng['eval_curriculum'])
     self.eval_env_seeded = rng['eval_env_seeded']
-    if rng.get('noise') is not None:
+    if rng.get('noise') is not None and self.model.policy.noise is not None:
       self.model.policy.noise.set_state(rng['noise'])
 
   # --- Logging, evaluation, checkpoints. ---

@@ -199,6 +199,39 @@ def test_colored_noise_resumes_where_it_was(tmp_path):
   assert fresh.rng.bit_generator.state != saved['rng']
 
 
+def test_a_run_starts_from_another_runs_checkpoint_with_new_updates(
+    trained, tmp_path):
+  """--start_from carries the policy, step and curriculum on; the new run
+  trains with its own update settings and refuses any other change."""
+  source, _ = trained
+  logdir = str(tmp_path / 'bounded')
+  args = (*FAST, f'--start_from={source}', f'--logdir={logdir}',
+          '--ppo_learning_rate=1e-4', '--ppo_target_kl=0.01',
+          f'--total_steps={4 * ROLLOUT}')
+  result = _run('agents.train', *args)
+  assert result.returncode == 0, result.stderr[-3000:]
+  assert f'at step {3 * ROLLOUT}' in result.stdout
+  rows = metrics.read_metrics(os.path.join(logdir, metrics.METRICS_CSV))
+  assert [r['step'] for r in rows] == [3 * ROLLOUT, 4 * ROLLOUT]
+  # Below 10 successes every evaluation episode is the same one: the first
+  # row evaluates the source's last policy.
+  before = metrics.read_metrics(os.path.join(source, metrics.METRICS_CSV))
+  assert rows[0]['eval_mean_reward'] == before[-1]['eval_mean_reward']
+  from stable_baselines3 import PPO  # pylint: disable=g-import-not-at-top
+  model = PPO.load(checkpoints.resolve_checkpoint(logdir), device='cpu')
+  assert (model.learning_rate, model.target_kl) == (1e-4, 0.01)
+  assert model.num_timesteps == 4 * ROLLOUT
+  with open(os.path.join(logdir, metrics.INVOCATIONS_JSONL)) as file:
+    assert json.loads(file.readline())['start_step'] == 3 * ROLLOUT
+  # The task is the checkpoint's; so is everything but the updates.
+  refused = _run('agents.train', *args, f'--logdir={tmp_path / "other"}',
+                 '--task_kwargs={"initial_successes": 5}')
+  assert refused.returncode != 0
+  assert ('--start_from: only the PPO update settings may differ'
+          in refused.stderr and 'task_kwargs' in refused.stderr)
+  assert 'Traceback' not in refused.stderr
+
+
 def test_evaluate_sampled_draws_seeded_actions(trained, tmp_path):
   """--sampled runs the training distribution's draws: the same seed gives
   the same episodes, another seed and the mean action other ones."""
