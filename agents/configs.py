@@ -109,6 +109,11 @@ class TrainConfig:
       'iteration\'s epochs stop once the approximate KL between the policy '
       'before and after exceeds 1.5 times it); default: SB3\'s None, no '
       'limit.', lower_bound=1e-12)
+  ppo_target_kl_after_successes: int = _setting(
+      0, doc='With --ppo_target_kl: bound the updates only once the '
+      'curriculum has counted this many successes (metrics.csv\'s '
+      'curriculum_successes, checked before each update), SB3\'s unbounded '
+      'updates before; 0: from the start.', lower_bound=0)
   ppo_log_std_init: typing.Optional[float] = _setting(
       None, doc='Deviation: the initial log standard deviation of the '
       'policy\'s Gaussian (SB3 policy log_std_init; -1: std 0.37 of the '
@@ -300,7 +305,8 @@ def load(path):
 
 # What a run started from another's checkpoint (`start_from`) may change.
 UPDATE_SETTINGS = ('ppo_n_steps', 'ppo_batch_size', 'ppo_n_epochs',
-                   'ppo_learning_rate', 'ppo_target_kl', 'ppo_noise_color',
+                   'ppo_learning_rate', 'ppo_target_kl',
+                   'ppo_target_kl_after_successes', 'ppo_noise_color',
                    'ppo_gamma')
 
 

@@ -162,6 +162,11 @@ TRAINING_SETTINGS = {
     # study").
     'kl0.02': dict(ppo_target_kl=0.02),
     'kl0.05': dict(ppo_target_kl=0.05),
+    # The paper's updates until the curriculum's 10th success (where the
+    # paper starts to randomize), then bounded: they find the grab, and
+    # unbounded they undo it (docs/results.md "From scratch: the study").
+    'kl0.02_after10': dict(ppo_target_kl=0.02,
+                           ppo_target_kl_after_successes=10),
     # A third of SB3's learning rate (3e-4).
     'lr1e-4': dict(ppo_learning_rate=1e-4),
     # Exploration: SB3's state-dependent noise, or an initial std of 0.37
@@ -259,7 +264,8 @@ EXPERIMENTS = _registry(
                             ('normalized', 'colored0.5'),
                             ('normalized', 'pink'),
                             ('normalized', 'kl0.02', 'colored0.5'),
-                            ('normalized', 'kl0.02', 'pink'))),
+                            ('normalized', 'kl0.02', 'pink'),
+                            ('kl0.02_after10',))),
          combination('vertical', 'smooth', 'joint_limit', NORMALIZED,
                      'kl0.02'),
          *(combination('vertical', *limit, 'change', *settings)

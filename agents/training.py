@@ -66,6 +66,9 @@ def check(config):
   if config.ppo_noise_color is not None and config.ppo_use_sde:
     raise common.UsageError('--ppo_noise_color and --ppo_use_sde are two '
                             'kinds of exploration noise; pass one.')
+  if config.ppo_target_kl_after_successes and config.ppo_target_kl is None:
+    raise common.UsageError('--ppo_target_kl_after_successes needs the '
+                            'bound it turns on, --ppo_target_kl.')
   if config.warm_start and config.start_from:
     raise common.UsageError('--warm_start and --start_from are two starts; '
                             'pass one.')
@@ -293,8 +296,6 @@ class Trainer:
     summary = (self.evaluate() if self.config.eval_episodes > 0
                else episodes.summarize_episodes([]))
     timing['eval'] += time.time() - start
-    counts = [c for c in self.env.env_method('get_curriculum_success_count')
-              if c is not None]
     nan = float('nan')
     busy = timing['rollout'] + timing['update']
     per_update = lambda key: (timing[key] / timing['updates']
@@ -322,7 +323,7 @@ class Trainer:
         eval_mean_reward=summary['mean_reward'],
         eval_mean_length=summary['mean_length'],
         eval_mean_time_to_success_s=summary['mean_time_to_success_s'],
-        curriculum_successes=float(np.mean(counts)) if counts else nan,
+        curriculum_successes=self.curriculum_successes(),
         steps_per_second=(timing['steps'] / busy if busy > 0 else nan),
         rollout_seconds=timing['rollout'],
         update_seconds=timing['update'],
@@ -341,6 +342,23 @@ class Trainer:
     if self.on_row is not None:
       self.on_row(row)
     return row
+
+  def curriculum_successes(self):
+    """The training envs' mean curriculum success count (NaN for a task
+    without one)."""
+    counts = [c for c in self.env.env_method('get_curriculum_success_count')
+              if c is not None]
+    return float(np.mean(counts)) if counts else float('nan')
+
+  def bound_updates(self):
+    """Sets the model's target KL before an update: --ppo_target_kl once
+    the curriculum has --ppo_target_kl_after_successes successes, none
+    before."""
+    config = self.config
+    if config.ppo_target_kl_after_successes:
+      self.model.target_kl = (
+          config.ppo_target_kl if self.curriculum_successes()
+          >= config.ppo_target_kl_after_successes else None)
 
   def checkpoint(self, step, window=None):
     """Writes the checkpoint of `step`; `window`: what the callback has
@@ -470,6 +488,7 @@ class TrainingCallback(callbacks.BaseCallback):
       warm_start.freeze_actor(
           self.model.policy,
           self.num_timesteps <= config.warm_start_critic_steps)
+    self._trainer.bound_updates()
     self._rollout_end = time.time()
     self._timing['rollout'] += self._rollout_end - self._rollout_start
     self._trainer.wall_seconds += self._rollout_end - self._rollout_start
