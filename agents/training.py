@@ -226,7 +226,8 @@ class Trainer:
           f'checkpoint {path} ({", ".join(configs.UPDATE_SETTINGS)}); '
           + '; '.join(different) + '.')
     updates = {configs.PPO_KWARGS[name]: getattr(config, name)
-               for name in configs.UPDATE_SETTINGS}
+               for name in configs.UPDATE_SETTINGS
+               if name in configs.PPO_KWARGS}
     # A setting left at None is SB3's default (ours for the noise color).
     updates = {key: ppo.sb3_default(key) if value is None else value
                for key, value in updates.items()}

@@ -326,8 +326,8 @@ def test_from_scratch_trials_train_the_reading_and_settings_they_name(
                  'observation' if 'obs_normalized' in parts else 'none')
     assert config.normalize == normalize, name
     assert (f'--normalize={normalize}' in command) == (normalize != 'none')
-    limit = (0.02 if 'kl0.02' in parts else 0.05 if 'kl0.05' in parts
-             else None)
+    limit = (0.02 if {'kl0.02', 'kl0.02_after10'} & set(parts) else 0.05
+             if 'kl0.05' in parts else None)
     assert config.ppo_target_kl == limit, name
     assert config.ppo_kwargs.get('target_kl') == limit
     assert (f'--ppo_target_kl={limit}' in command) == (limit is not None)
@@ -338,6 +338,11 @@ def test_from_scratch_trials_train_the_reading_and_settings_they_name(
     log_std = {'std0.37': -1.0, 'std0.14': -2.0}
     assert config.ppo_log_std_init == next(
         (log_std[p] for p in parts if p in log_std), None), name
+    assert config.ppo_target_kl_after_successes == (
+        10 if 'kl0.02_after10' in parts else 0), name
+    color = {'colored0.5': 0.5, 'pink': 1.0}
+    assert config.ppo_noise_color == next(
+        (color[p] for p in parts if p in color), None), name
     gamma = 0.995 if 'gamma0.995' in parts else None
     assert config.ppo_gamma == gamma, name
     assert config.ppo_kwargs.get('gamma') == gamma
