@@ -114,6 +114,11 @@ class TrainConfig:
       'curriculum has counted this many successes (metrics.csv\'s '
       'curriculum_successes, checked before each update), SB3\'s unbounded '
       'updates before; 0: from the start.', lower_bound=0)
+  ppo_learning_rate_after_successes: int = _setting(
+      0, doc='With --ppo_learning_rate: SB3\'s learning rate (3e-4) until '
+      'the curriculum has counted this many successes, --ppo_learning_rate '
+      'from then on (checked before each update); 0: from the start.',
+      lower_bound=0)
   ppo_log_std_init: typing.Optional[float] = _setting(
       None, doc='Deviation: the initial log standard deviation of the '
       'policy\'s Gaussian (SB3 policy log_std_init; -1: std 0.37 of the '
@@ -305,8 +310,9 @@ def load(path):
 
 # What a run started from another's checkpoint (`start_from`) may change.
 UPDATE_SETTINGS = ('ppo_n_steps', 'ppo_batch_size', 'ppo_n_epochs',
-                   'ppo_learning_rate', 'ppo_target_kl',
-                   'ppo_target_kl_after_successes', 'ppo_noise_color',
+                   'ppo_learning_rate', 'ppo_learning_rate_after_successes',
+                   'ppo_target_kl', 'ppo_target_kl_after_successes',
+                   'ppo_noise_color',
                    'ppo_gamma')
 
 

@@ -167,6 +167,10 @@ TRAINING_SETTINGS = {
     # unbounded they undo it (docs/results.md "From scratch: the study").
     'kl0.02_after10': dict(ppo_target_kl=0.02,
                            ppo_target_kl_after_successes=10),
+    # The same switch to a tenth of SB3's learning rate, at which PPO keeps
+    # the grab it found (docs/results.md "From scratch: the study").
+    'lr3e-5_after10': dict(ppo_learning_rate=3e-5,
+                           ppo_learning_rate_after_successes=10),
     # A third of SB3's learning rate (3e-4).
     'lr1e-4': dict(ppo_learning_rate=1e-4),
     # Exploration: SB3's state-dependent noise, or an initial std of 0.37
@@ -265,7 +269,7 @@ EXPERIMENTS = _registry(
                             ('normalized', 'pink'),
                             ('normalized', 'kl0.02', 'colored0.5'),
                             ('normalized', 'kl0.02', 'pink'),
-                            ('kl0.02_after10',))),
+                            ('kl0.02_after10',), ('lr3e-5_after10',))),
          combination('vertical', 'smooth', 'joint_limit', NORMALIZED,
                      'kl0.02'),
          *(combination('vertical', *limit, 'change', *settings)

@@ -30,6 +30,7 @@ import time
 import numpy as np
 from stable_baselines3.common import callbacks
 from stable_baselines3.common import logger as sb3_logger
+from stable_baselines3.common import utils as sb3_utils
 import torch
 from torch.utils import tensorboard
 
@@ -69,6 +70,10 @@ def check(config):
   if config.ppo_target_kl_after_successes and config.ppo_target_kl is None:
     raise common.UsageError('--ppo_target_kl_after_successes needs the '
                             'bound it turns on, --ppo_target_kl.')
+  if (config.ppo_learning_rate_after_successes
+      and config.ppo_learning_rate is None):
+    raise common.UsageError('--ppo_learning_rate_after_successes needs the '
+                            'rate it turns to, --ppo_learning_rate.')
   if config.warm_start and config.start_from:
     raise common.UsageError('--warm_start and --start_from are two starts; '
                             'pass one.')
@@ -352,14 +357,23 @@ class Trainer:
     return float(np.mean(counts)) if counts else float('nan')
 
   def bound_updates(self):
-    """Sets the model's target KL before an update: --ppo_target_kl once
-    the curriculum has --ppo_target_kl_after_successes successes, none
-    before."""
+    """Sets the model's target KL and learning rate before an update:
+    --ppo_target_kl once the curriculum has --ppo_target_kl_after_successes
+    successes (none before), and --ppo_learning_rate once it has
+    --ppo_learning_rate_after_successes (SB3's before)."""
     config = self.config
+    successes = self.curriculum_successes()
     if config.ppo_target_kl_after_successes:
       self.model.target_kl = (
-          config.ppo_target_kl if self.curriculum_successes()
-          >= config.ppo_target_kl_after_successes else None)
+          config.ppo_target_kl
+          if successes >= config.ppo_target_kl_after_successes else None)
+    if config.ppo_learning_rate_after_successes:
+      self.model.learning_rate = (
+          config.ppo_learning_rate
+          if successes >= config.ppo_learning_rate_after_successes
+          else ppo.sb3_default('learning_rate'))
+      self.model.lr_schedule = sb3_utils.FloatSchedule(
+          self.model.learning_rate)
 
   def checkpoint(self, step, window=None):
     """Writes the checkpoint of `step`; `window`: what the callback has

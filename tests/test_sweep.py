@@ -331,9 +331,12 @@ def test_from_scratch_trials_train_the_reading_and_settings_they_name(
     assert config.ppo_target_kl == limit, name
     assert config.ppo_kwargs.get('target_kl') == limit
     assert (f'--ppo_target_kl={limit}' in command) == (limit is not None)
-    rate = 1e-4 if 'lr1e-4' in parts else None
+    rate = (1e-4 if 'lr1e-4' in parts else 3e-5 if 'lr3e-5_after10' in parts
+            else None)
     assert config.ppo_learning_rate == rate, name
-    assert ('--ppo_learning_rate=0.0001' in command) == (rate is not None)
+    assert (f'--ppo_learning_rate={rate}' in command) == (rate is not None)
+    assert config.ppo_learning_rate_after_successes == (
+        10 if 'lr3e-5_after10' in parts else 0), name
     assert config.ppo_use_sde == ('sde' in parts), name
     log_std = {'std0.37': -1.0, 'std0.14': -2.0}
     assert config.ppo_log_std_init == next(

@@ -338,26 +338,34 @@ def test_metrics_report_each_updates_kl_and_a_target_kl_stops_it(tmp_path):
   assert epochs['limited'] == [1, 1]
 
 
-def test_a_target_kl_binds_from_the_curriculum_count_asked_for(tmp_path):
-  """--ppo_target_kl_after_successes=N leaves the updates unbounded below N
-  curriculum successes and bounds them from N on (the run starts at 5)."""
+def test_a_target_kl_and_a_rate_switch_at_the_curriculum_count_asked_for(
+    tmp_path):
+  """--ppo_target_kl_after_successes=N and --ppo_learning_rate_after_
+  successes=N keep SB3's update below N curriculum successes and switch to
+  the flags' from N on (the run starts at 5)."""
   from stable_baselines3 import PPO  # pylint: disable=g-import-not-at-top
-  for after, bound in ((5, 0.01), (6, None)):
+  for after, bound, rate in ((5, 0.01, 1e-4), (6, None, 3e-4)):
     logdir = str(tmp_path / f'after_{after}')
     result = _run('agents.train', *FAST, '--eval_episodes=0',
                   '--task_kwargs={"initial_successes": 5}',
-                  '--ppo_target_kl=0.01',
+                  '--ppo_target_kl=0.01', '--ppo_learning_rate=1e-4',
                   f'--ppo_target_kl_after_successes={after}',
+                  f'--ppo_learning_rate_after_successes={after}',
                   f'--total_steps={ROLLOUT}', f'--logdir={logdir}')
     assert result.returncode == 0, result.stderr[-3000:]
     (row,) = metrics.read_metrics(os.path.join(logdir, metrics.METRICS_CSV))[1:]
     assert row['curriculum_successes'] == 5
     model = PPO.load(checkpoints.resolve_checkpoint(logdir), device='cpu')
     assert model.target_kl == bound
-  refused = _run('agents.train', *FAST, '--ppo_target_kl_after_successes=10',
-                 f'--logdir={tmp_path / "refused"}')
-  assert refused.returncode != 0
-  assert 'needs the bound it turns on, --ppo_target_kl' in refused.stderr
+    assert model.policy.optimizer.param_groups[0]['lr'] == pytest.approx(rate)
+  for flag, needs in (('--ppo_target_kl_after_successes=10',
+                       'needs the bound it turns on, --ppo_target_kl'),
+                      ('--ppo_learning_rate_after_successes=10',
+                       'needs the rate it turns to, --ppo_learning_rate')):
+    refused = _run('agents.train', *FAST, flag,
+                   f'--logdir={tmp_path / "refused"}')
+    assert refused.returncode != 0
+    assert needs in refused.stderr
 
 
 def test_resuming_a_run_whose_metrics_lack_a_column_keeps_its_rows(tmp_path):
