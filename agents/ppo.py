@@ -192,7 +192,7 @@ class PPO(stable_baselines3.PPO):
     super()._setup_model()
     if isinstance(self.rollout_buffer, DeferredValueRolloutBuffer):
       self.rollout_buffer.value_function = self.policy.predict_values
-    if getattr(self, 'noise_color', None) is not None:
+    if self.noise_color is not None:
       if self.use_sde:
         raise ValueError('noise_color and use_sde are two kinds of '
                          'exploration noise; choose one.')

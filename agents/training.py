@@ -362,6 +362,9 @@ class Trainer:
     successes (none before), and --ppo_learning_rate once it has
     --ppo_learning_rate_after_successes (SB3's before)."""
     config = self.config
+    if not (config.ppo_target_kl_after_successes
+            or config.ppo_learning_rate_after_successes):
+      return  # Nothing switches: no need to ask the envs.
     successes = self.curriculum_successes()
     if config.ppo_target_kl_after_successes:
       self.model.target_kl = (
