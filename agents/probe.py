@@ -13,7 +13,8 @@ states, the share of episodes that reach the controlled state and the
 median step they first do, X's mean move toward G and the failures. With
 --slide_force_output, also the force it takes to pull the DLO through the
 gait's held grasp, per reading. With --closed_loop_output, only whether
-the shipped policy of --task reads the DLO at all.
+a policy (--policy: the shipped policy of --task, a checkpoint or a
+training log directory) reads the DLO at all.
 """
 
 # First: prepares MuJoCo's GL backend before the imports below load MuJoCo.
@@ -40,11 +41,14 @@ _STEPS = flags.DEFINE_integer('steps', 300, 'Control steps per episode at '
 _SEED = binaries.define_seed('the episodes and actions')
 _OUTPUT = binaries.define_output(None, 'CSV file to write.')
 _CLOSED_LOOP_OUTPUT = flags.DEFINE_string(
-    'closed_loop_output', None, 'Instead of the readings: run the shipped '
-    'policy pretrained:<task> --episodes episodes at full randomization as '
-    'it is and with its DLO-derived observations frozen at their first '
-    'values (agents/probes.py `closed_loop`), and write both success rates '
-    'to this CSV.')
+    'closed_loop_output', None, 'Instead of the readings: run --policy '
+    '--episodes episodes at full randomization as it is and with its '
+    'DLO-derived observations frozen at their first values (agents/probes.py '
+    '`closed_loop`), and write both success rates to this CSV.')
+_POLICY = flags.DEFINE_string(
+    'policy', None, 'With --closed_loop_output: pretrained:<task>, a '
+    'checkpoint zip or a training log directory (its newest checkpoint). '
+    'Default: pretrained:<--task>.')
 _SLIDE_FORCE_OUTPUT = flags.DEFINE_string(
     'slide_force_output', None, 'With a grab task: also measure each '
     'reading\'s slide force (agents/probes.py `slide_force`) and write it '
@@ -55,7 +59,8 @@ def main(argv):
   """Errors end in one line, `Error: ...` (binaries.run_main)."""
   del argv  # run_main refuses arguments that are not flags.
   if _CLOSED_LOOP_OUTPUT.value:
-    probes.run_closed_loop(_TASK.value, _EPISODES.value, _SEED.value,
+    probes.run_closed_loop(_POLICY.value or f'pretrained:{_TASK.value}',
+                           _EPISODES.value, _SEED.value,
                            _CLOSED_LOOP_OUTPUT.value)
     return
   probes.run(_TASK.value, _READINGS.value, _SOURCES.value, _EPISODES.value,

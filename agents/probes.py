@@ -315,10 +315,10 @@ CLOSED_LOOP_COLUMNS = ('policy', 'episodes', 'success_rate',
                        'frozen_dlo_success_rate')
 
 
-def run_closed_loop(task, episode_count, seed, output, log=common.print_line):
-  """agents.probe --closed_loop_output: `closed_loop` of the shipped policy
-  of `task` at full randomization, a line and a one-row CSV."""
-  name = f'pretrained:{task}'
+def run_closed_loop(name, episode_count, seed, output, log=common.print_line):
+  """agents.probe --closed_loop_output: `closed_loop` of the policy `name`
+  (`episodes.load_policy`'s names) at full randomization, a line and a
+  one-row CSV."""
   as_is, frozen = closed_loop(name, episode_count, seed=seed)
   log(f'{name}: success {as_is:.2f} as it is, {frozen:.2f} with the DLO '
       'observations frozen')

@@ -144,6 +144,14 @@ def test_render_refuses_a_missing_policy_path(paths):
   _assert_one_message(result, 'Error: ', paths['missing'])
 
 
+def test_probe_refuses_a_missing_closed_loop_policy(paths, tmp_path):
+  output = tmp_path / 'closed_loop.csv'
+  result = _run('probe', '--task=grab_left', f'--policy={paths["missing"]}',
+                f'--closed_loop_output={output}')
+  _assert_one_message(result, 'Error: ', paths['missing'])
+  assert not output.exists()
+
+
 @pytest.mark.parametrize('case', ['text_run', 'garbage_zip'])
 def test_render_refuses_a_corrupt_policy(case, paths, needs_gl, tmp_path):
   del needs_gl
