@@ -586,7 +586,7 @@ def plot_experiment(experiment, trials, root, output):
     agents.plot draws one run;
   - several conditions (the ablations, Fig. 8): a row per task, (a) the
     success rate and (b) the mean reward, one line per condition, with a
-    legend in (a), (c) the controlled share of the training steps and (d)
+    legend beside the row, (c) the controlled share of the training steps and (d)
     X's mean move toward G per training episode, where the trials log
     them.
 
@@ -600,6 +600,7 @@ def plot_experiment(experiment, trials, root, output):
   tasks = list(dict.fromkeys(t.task for t in trials))
   conditions = list(dict.fromkeys(t.condition for t in trials))
   letters = iter('abcdefghijklmnopqrstuvwxyz')
+  legends = []
   if len(conditions) == 1:
     columns = min(len(tasks), _PANELS_PER_ROW)
     rows = math.ceil(len(tasks) / columns)
@@ -649,13 +650,20 @@ def plot_experiment(experiment, trials, root, output):
         axis.set_title(f'({next(letters)}) {task}: {label}')
         if column in ('eval_success_rate', 'train_controlled_share'):
           axis.set_ylim(-0.02, 1.02)
+      # Beside the row, where it hides no curve.
       with warnings.catch_warnings():  # No run has metrics yet.
         warnings.simplefilter('ignore', UserWarning)
-        row[0].legend(fontsize='small')
+        handles, labels = row[0].get_legend_handles_labels()
+        legend = row[-1].legend(handles, labels, fontsize='small',
+                                loc='upper left', bbox_to_anchor=(1.02, 1.0),
+                                ncol=max(1, math.ceil(len(labels) / 12)))
+        legend.set_in_layout(False)
+        legends.append(legend)
   width_inches = figure.get_size_inches()[0]
   figure.suptitle(textwrap.fill(f'{experiment.name}: {experiment.paper}',
                                 width=int(width_inches * 15)),
                   fontsize='small')
   figure.tight_layout()
-  figure.savefig(output, dpi=120)
+  figure.savefig(output, dpi=120, bbox_inches='tight',
+                 bbox_extra_artists=legends)
   return output
