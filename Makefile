@@ -50,11 +50,14 @@ demo: setup
 
 # The paper's training run of one task and seed (1e6 steps, evaluated every
 # 1e4 on 10 episodes), resumable: run the same command again after a kill.
+# CONDITION: a from_scratch condition (agents/experiments.py) on top of the
+# paper's setting, e.g. vertical+joint_limit+lr3e-5_after10.
 SEED ?= 0
 RUNS ?= runs
-LOGDIR ?= $(RUNS)/$(TASK)/seed_$(SEED)
+CONDITION ?=
+LOGDIR ?= $(RUNS)/$(TASK)/$(if $(CONDITION),$(CONDITION)/)seed_$(SEED)
 train: setup
-	$(PY) -m agents.train --task=$(TASK) --seed=$(SEED) --eval_every=10000 --eval_episodes=10 --checkpoint_every=20000 --logdir=$(LOGDIR) --resume
+	$(PY) -m agents.train --task=$(TASK) --seed=$(SEED) $(if $(CONDITION),--condition=$(CONDITION)) --eval_every=10000 --eval_episodes=10 --checkpoint_every=20000 --logdir=$(LOGDIR) --resume
 
 # A finished (or stopped) run's results, as committed under docs/results:
 # 100 deterministic episodes at the curriculum level the run reached, 100 at

@@ -345,6 +345,33 @@ def grid(tasks, conditions, seeds):
           for condition in conditions for seed in range(seeds)]
 
 
+def with_condition(settings, name, given=()):
+  """agents.train --condition: `settings` (`configs.TrainConfig` fields ->
+  values) with the from_scratch condition `name`'s task kwargs added to
+  `task_kwargs` and its training settings set, as its trials train. A
+  UsageError names an unknown condition (listing the valid ones), or a
+  field in `given` (set on the command line) or a task kwarg that the
+  condition sets."""
+  experiment = get('from_scratch')
+  valid = [c.name for c in experiment.conditions]
+  if name not in valid:
+    raise common.UsageError(
+        f'--condition={name!r} is not a condition of the from_scratch '
+        f'experiment; valid: {", ".join(valid)}.')
+  condition = experiment.condition(name)
+  task_kwargs = dict(settings['task_kwargs'] or {})
+  clashes = [f'--{field}' for field in condition.train_settings
+             if field in given] + [
+                 f'--task_kwargs key {key!r}' for key in condition.task_kwargs
+                 if key in task_kwargs]
+  if clashes:
+    raise common.UsageError(
+        f'--condition={name} sets {", ".join(clashes)}; give either the '
+        f'condition or the setting.')
+  task_kwargs.update(condition.task_kwargs)
+  return {**settings, **condition.train_settings, 'task_kwargs': task_kwargs}
+
+
 def train_config(trial, root, settings):
   """The `configs.TrainConfig` of `trial`: the sweep's `settings`, executed
   as `_TRIAL_EXECUTION` says, with its condition's training settings on

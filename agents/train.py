@@ -8,7 +8,8 @@ for both the policy and the value function; 1e6 environment steps; one
 environment; evaluation every 1e4 steps. The flags are the fields of
 `agents.configs.TrainConfig`, each with the paper's setting as its default;
 every deviation is one of them (`--ppo_*`, `--n_envs`, `--max_episode_steps`,
-`--normalize`, `--warm_start`). The PPO is `agents.ppo.PPO`: SB3's, with
+`--normalize`, `--warm_start`), or a from_scratch condition that sets several
+(`--condition`). The PPO is `agents.ppo.PPO`: SB3's, with
 the same settings and formulas, computed faster (agents/ppo.py).
 
 Evaluations and checkpoints happen between PPO iterations (every
@@ -28,16 +29,31 @@ from . import binaries
 
 import sys
 
+from absl import flags
+
 from . import configs
+from . import experiments
 from . import training
 
 _SETTINGS = binaries.define_train_flags()
+_CONDITION = flags.DEFINE_string(
+    'condition', None, 'A condition of the from_scratch experiment '
+    '(agents/experiments.py, docs/experiments.md), e.g. '
+    'vertical+joint_limit+lr3e-5_after10: trains with its task kwargs and '
+    'training settings, as its sweep trials do. A flag it sets may not be '
+    'given too. config.json records the settings, so --resume needs it '
+    'again.')
 
 
 def main(argv):
   """Errors end in one line, `Error: ...` (binaries.run_main)."""
   del argv  # run_main refuses arguments that are not flags.
-  config = configs.TrainConfig(**binaries.values(_SETTINGS))
+  settings = binaries.values(_SETTINGS)
+  if _CONDITION.value:
+    settings = experiments.with_condition(
+        settings, _CONDITION.value,
+        given=[name for name in _SETTINGS if flags.FLAGS[name].present])
+  config = configs.TrainConfig(**settings)
   training.check_task(config)
   training.check(config)
   try:

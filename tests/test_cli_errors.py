@@ -112,6 +112,11 @@ def test_unknown_task_lists_the_valid_ones(module, args):
 
 @pytest.mark.parametrize('module, args, message', [
     ('train', ('--task=grab_right', '--total_steps=-5'), '--total_steps=-5'),
+    ('train', ('--task=grab_left', '--condition=fast'),
+     "--condition='fast' is not a condition of the from_scratch experiment"),
+    ('train', ('--task=grab_left', '--condition=vertical+joint_limit+lr1e-4',
+               '--ppo_learning_rate=3e-4'),
+     'sets --ppo_learning_rate; give either'),
     ('render', ('--fps=0', '--snapshot=/tmp/never.png'), '--fps must be'),
     ('render', ('--width=7', '--snapshot=/tmp/never.png'), '--width must be'),
     ('evaluate', ('--checkpoint=x', '--episodes=0'), '--episodes=0'),

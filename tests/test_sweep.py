@@ -10,6 +10,7 @@ run with the same flags.
 """
 
 import csv
+import dataclasses
 import importlib.util
 import json
 import math
@@ -22,6 +23,8 @@ import time
 import pytest
 
 from agents import checkpoints
+from agents import common
+from agents import configs
 from agents import metrics
 from agents import experiments
 from dexdlo_suite import suite
@@ -361,6 +364,38 @@ def test_from_scratch_trials_train_the_reading_and_settings_they_name(
       conditions['vertical+change+normalized+kl0.02'].task_kwargs))
   assert env.task.config.action == 'target_change'
   env.close()
+
+
+def test_agents_train_condition_trains_as_the_conditions_trial(tmp_path):
+  """--condition=<name> gives the config of that from_scratch trial, other
+  task kwargs kept; a setting given twice or an unknown name is refused."""
+  name = 'vertical+joint_limit+lr3e-5_after10'
+  condition = experiments.get('from_scratch').condition(name)
+  trial = experiments.Trial('grab_left', condition, 1)
+  settings = experiments.Settings(train=dict(total_steps=4096))
+  expected = experiments.train_config(trial, str(tmp_path), settings)
+  # The trial's flags without the condition's settings, another task kwarg.
+  flags_given = {field: getattr(expected, field) for field in configs.names()}
+  flags_given.update({field: configs.defaults()[field]
+                      for field in condition.train_settings},
+                     task_kwargs=dict(randomize=False))
+  config = configs.TrainConfig(**experiments.with_condition(
+      flags_given, name, given=['task', 'seed']))
+  assert config.task_kwargs == dict(randomize=False,
+                                    **condition.task_kwargs)
+  assert dataclasses.replace(config, task_kwargs=expected.task_kwargs) == (
+      expected)
+  with pytest.raises(common.UsageError,
+                     match=r'sets --ppo_learning_rate; give either'):
+    experiments.with_condition(flags_given, name,
+                               given=['ppo_learning_rate'])
+  with pytest.raises(common.UsageError,
+                     match=r"--task_kwargs key 'config_overrides'"):
+    experiments.with_condition(
+        dict(flags_given, task_kwargs=dict(config_overrides={})), name)
+  with pytest.raises(common.UsageError, match=r"'nope' is not a condition.*"
+                     r"valid: paper, normalized"):
+    experiments.with_condition(flags_given, 'nope')
 
 
 def test_the_summary_reports_what_explains_a_trials_outcome(tmp_path):

@@ -123,6 +123,31 @@ def test_resume_after_kill_continues_the_step_count(tmp_path):
   assert _steps(logdir) == list(range(0, total + 1, ROLLOUT))
 
 
+def test_a_condition_trains_with_its_settings_and_resumes_only_with_it(
+    tmp_path):
+  logdir = str(tmp_path / 'run')
+  args = (*FAST, '--condition=vertical+joint_limit+lr3e-5_after10',
+          '--eval_episodes=0', f'--total_steps={ROLLOUT}', f'--logdir={logdir}')
+  result = _run('agents.train', *args)
+  assert result.returncode == 0, result.stderr[-3000:]
+  with open(os.path.join(logdir, metrics.CONFIG_JSON)) as file:
+    config = json.load(file)
+  assert config['task_kwargs'] == {'config_overrides': {
+      'disabled_surface': 'vertical', 'target_limit': 'joint_angle'}}
+  assert (config['ppo_learning_rate'],
+          config['ppo_learning_rate_after_successes']) == (3e-5, 10)
+  again = _run('agents.train', *args, f'--total_steps={2 * ROLLOUT}',
+               '--resume')
+  assert again.returncode == 0, again.stderr[-3000:]
+  assert f'from step {ROLLOUT}' in again.stdout
+  plain = [a for a in args if not a.startswith('--condition')]
+  refused = _run('agents.train', *plain, f'--total_steps={2 * ROLLOUT}',
+                 '--resume')
+  assert refused.returncode != 0
+  assert 'Traceback' not in refused.stderr
+  assert 'task_kwargs' in refused.stderr, refused.stderr
+
+
 def test_a_resumed_run_keeps_the_row_it_was_gathering(tmp_path):
   """A checkpoint between two metrics rows carries what the next row has
   counted: resumed from it, the row equals the uninterrupted run's (32-step
