@@ -613,9 +613,9 @@ def plot_experiment(experiment, trials, root, output):
     agents.plot draws one run;
   - several conditions (the ablations, Fig. 8): a row per task, (a) the
     success rate and (b) the mean reward, one line per condition, with a
-    legend beside the row, (c) the controlled share of the training steps and (d)
-    X's mean move toward G per training episode, where the trials log
-    them.
+    legend beside the row, (c) the controlled share of the training steps
+    and (d) X's mean move toward G per training episode, where the trials
+    log them.
 
   Trials without metrics yet are left out. Returns `output`."""
 
