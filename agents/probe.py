@@ -22,6 +22,7 @@ from . import binaries
 
 from absl import flags
 
+from . import common
 from . import probes
 
 _TASK = binaries.define_train_flags(names=('task',))['task']
@@ -58,6 +59,9 @@ _SLIDE_FORCE_OUTPUT = flags.DEFINE_string(
 def main(argv):
   """Errors end in one line, `Error: ...` (binaries.run_main)."""
   del argv  # run_main refuses arguments that are not flags.
+  if _POLICY.value and not _CLOSED_LOOP_OUTPUT.value:
+    raise common.UsageError('--policy is the policy that '
+                            '--closed_loop_output checks; give both.')
   if _CLOSED_LOOP_OUTPUT.value:
     probes.run_closed_loop(_POLICY.value or f'pretrained:{_TASK.value}',
                            _EPISODES.value, _SEED.value,

@@ -117,6 +117,8 @@ def test_unknown_task_lists_the_valid_ones(module, args):
     ('train', ('--task=grab_left', '--condition=vertical+joint_limit+lr1e-4',
                '--ppo_learning_rate=3e-4'),
      'sets --ppo_learning_rate; give either'),
+    ('probe', ('--task=grab_left', '--policy=pretrained:grab_left'),
+     '--policy is the policy that --closed_loop_output checks'),
     ('render', ('--fps=0', '--snapshot=/tmp/never.png'), '--fps must be'),
     ('render', ('--width=7', '--snapshot=/tmp/never.png'), '--width must be'),
     ('evaluate', ('--checkpoint=x', '--episodes=0'), '--episodes=0'),
